@@ -10,6 +10,7 @@ tests read and write.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import IntEnum
 from typing import NamedTuple
@@ -219,3 +220,41 @@ def status(dxl_id: int, error: int = 0, params: bytes = b"") -> Packet:
 X_TICKS_PER_REV = 4096
 X_CENTER_TICKS = 2048
 X_VELOCITY_UNIT_RPM = 0.229
+
+
+@dataclass(frozen=True)
+class XCalibration:
+    """Joint angle ↔ X-series ticks.
+
+    ``joint_rad = direction · (ticks − 2048) · 2π/4096 + offset_rad``.
+    """
+
+    dxl_id: int
+    offset_rad: float = 0.0
+    direction: int = 1
+    min_ticks: int = 0
+    max_ticks: int = X_TICKS_PER_REV - 1
+
+    def __post_init__(self) -> None:
+        if self.direction not in (1, -1):
+            msg = f"servo {self.dxl_id}: direction must be 1 or -1, got {self.direction}"
+            raise HwConfigError(msg)
+
+    def ticks_to_rad(self, ticks: float) -> float:
+        """Joint angle of a Present Position, rad."""
+        return self.direction * (ticks - X_CENTER_TICKS) * 2 * math.pi / X_TICKS_PER_REV \
+            + self.offset_rad
+
+    def velocity_to_rad_s(self, units: float) -> float:
+        """Joint rate of a Present Velocity (0.229 rpm units), rad/s."""
+        return self.direction * units * X_VELOCITY_UNIT_RPM * 2 * math.pi / 60.0
+
+    def rad_to_ticks(self, joint_rad: float) -> tuple[int, bool]:
+        """(goal ticks, clipped)."""
+        if not math.isfinite(joint_rad):
+            msg = f"servo {self.dxl_id}: non-finite steering goal {joint_rad}"
+            raise HwConfigError(msg)
+        ticks = round(X_CENTER_TICKS + self.direction * (joint_rad - self.offset_rad)
+                      * X_TICKS_PER_REV / (2 * math.pi))
+        clipped = min(max(ticks, self.min_ticks), self.max_ticks)
+        return clipped, clipped != ticks

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 NODES: dict[str, str] = {
     "twin": "mario_sim.twin_node",          # MuJoCo digital twin (swaps with "hw")
+    "hw": "mario_hw.hw_node",               # servos, motor controllers, IMU over serial
     "base": "mario_base.base_node",         # /cmd_vel -> /joint_commands, /wheel/odom
     "joy": "mario_teleop.joy_node",         # /dev/input/jsN -> /joy
     "teleop": "mario_teleop.teleop_node",   # /joy -> /cmd_vel
