@@ -57,6 +57,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="seconds between SIGINT and SIGTERM on shutdown")
     parser.add_argument("--quiet", action="store_true",
                         help="do not echo node output here (the log files still get it)")
+    parser.add_argument("--fake-devices", action="store_true",
+                        help="robot only: run it against emulated servos, motor controllers, "
+                             "IMU and pad on ptys (launch_files/robot_fake.yaml, docs/hw.md)")
     parser.add_argument("--dry-run", action="store_true",
                         help="check the graph, write the parameter files, print the commands")
 
@@ -93,8 +96,12 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace, stop: threading.Event, holder: dict[str, Launcher]) -> int:
+    if getattr(args, "fake_devices", False) and args.graph != "robot":
+        print("mario launch: --fake-devices is for the robot graph only", file=sys.stderr)
+        return 2
     try:
-        path = resolve_launch_file(args.graph)
+        path = resolve_launch_file("robot_fake" if getattr(args, "fake_devices", False)
+                                   else args.graph)
         overrides = dict(parse_set(item) for item in args.sets)
         spec = LaunchSpec.from_yaml(path, overrides, enable=args.enable, disable=args.disable,
                                     viz=args.viz)

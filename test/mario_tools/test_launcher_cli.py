@@ -138,11 +138,11 @@ def test_mario_node_execs_the_module_with_the_arguments(monkeypatch, capsys):
     assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
 
 
-def test_mario_launch_robot_fails_naming_the_missing_node():
-    out = subprocess.run([*MARIO, "launch", "robot", "--dry-run"], capture_output=True,
-                         text=True, timeout=30)
-    assert out.returncode == 2
-    assert "unknown node 'hw'" in out.stderr
+def test_mario_launch_robot_dry_run_is_complete(tmp_path):
+    out = subprocess.run([*MARIO, "launch", "robot", "--dry-run", "--log-dir", str(tmp_path)],
+                         capture_output=True, text=True, timeout=30)
+    assert out.returncode == 0, out.stderr
+    assert "-m mario_hw.hw_node" in out.stdout
     assert "Traceback" not in out.stderr
 
 

@@ -298,11 +298,10 @@ def test_sim_graph_options_route_and_viz():
     assert "camera" not in plain.node("twin").params
 
 
-def test_robot_graph_names_the_missing_hardware_node():
-    with pytest.raises(LaunchFileError) as err:
-        LaunchSpec.from_yaml(lm.resolve_launch_file("robot"))
-    assert "unknown node 'hw'" in str(err.value)
-    assert "robot.yaml" in str(err.value)
+def test_robot_graph_starts_the_hardware_node():
+    spec = LaunchSpec.from_yaml(lm.resolve_launch_file("robot"))
+    assert spec.node("hw").target == "mario_hw.hw_node"
+    assert spec.problems() == []
 
 
 def test_robot_graph_is_a_fixed_subnet_domain_on_wall_time(monkeypatch):
@@ -319,5 +318,5 @@ def test_robot_graph_is_a_fixed_subnet_domain_on_wall_time(monkeypatch):
 
 
 def test_unknown_graph_names_the_packaged_ones():
-    with pytest.raises(LaunchFileError, match=r"\['robot', 'sim'\]"):
+    with pytest.raises(LaunchFileError, match=r"\['robot', 'robot_fake', 'sim'\]"):
         lm.resolve_launch_file("moon")
