@@ -60,6 +60,8 @@ class SerialLink:
         """Close the device (safe to call when closed)."""
         if self._serial is not None:
             with contextlib.suppress(*_PORT_ERRORS):
+                self._serial.flush()  # what was written (torque off) leaves before we close
+            with contextlib.suppress(*_PORT_ERRORS):
                 self._serial.close()
             self._serial = None
 
