@@ -50,7 +50,10 @@ def test_commands_reach_the_devices_and_come_back(rig):
         cal = driver.params.servo_calibrations()
         goals = [rig.servos.servos[i].last_goal_ticks for i in (1, 2, 3, 4)]
         assert goals == [cal[k].rad_to_ticks(STEER[k])[0] for k in range(4)]
-        time.sleep(0.3)  # 0.5 rad at ≤ 6.3 rad/s: there by now
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 0.3:  # 0.5 rad at ≤ 6.3 rad/s: there by then
+            drive(driver, 1)
+            time.sleep(0.01)
         driver.command(STEER, WHEEL)
         sample = driver.cycle()
         for k in range(4):
