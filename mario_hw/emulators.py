@@ -211,7 +211,10 @@ class PtyDevice:
             reply = _GARBAGE[:max(len(reply), 1)]
         self.stats.replies += 1
         with self.lock:
-            self._outbox.append((now + delay, reply))
+            due = now + delay
+            if self._outbox:  # one line: a reply goes out after the one before it
+                due = max(due, self._outbox[-1][0] + self.wire_s(len(reply)))
+            self._outbox.append((due, reply))
 
     def write_now(self, data: bytes) -> None:
         """Write to the line at once (streaming devices); dropped if nobody drains it."""
