@@ -419,7 +419,8 @@ class ImuReader:
     def stop(self) -> None:
         """Stop and close the port."""
         self._stop.set()
-        self._thread.join(timeout=2.0)
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
         self.link.close()
 
     def drain(self) -> list[tuple[float, razor.ImuReading]]:

@@ -28,7 +28,7 @@ from mario_hw import herkulex as hx
 from mario_hw import razor
 from mario_hw import roboclaw as rc
 
-_TICK_S = 0.002
+_TICK_S = 0.02  # physics is exact for any step; requests bring it up to date first
 _LATE_S = 0.15
 _GARBAGE = b"\x13\x37\x00\xaa\x55\x0f\xf0\x42"
 _STALE_INPUT_S = 0.02  # a partial request older than this is dropped (the device's timeout)
@@ -236,7 +236,7 @@ class PtyDevice:
                 master = self._master
                 due = [o for o in self._outbox if o[0] <= now]
                 self._outbox = [o for o in self._outbox if o[0] > now]
-                wait = min([o[0] for o in self._outbox] + [now + _TICK_S]) - now
+                wait = min([o[0] for o in self._outbox] + [self.next_wakeup(now)]) - now
             for _, data in due:
                 self.write_now(data)
             self._tick(now)
@@ -255,6 +255,7 @@ class PtyDevice:
                 time.sleep(_TICK_S)  # nobody has the slave open: EIO until they do
                 continue
             now = time.monotonic()
+            self._tick(now)
             with self.lock:
                 if self._buffer and now - self._buffer_t > _STALE_INPUT_S:
                     self.stats.bad_requests += 1
@@ -263,9 +264,13 @@ class PtyDevice:
                 self._buffer_t = now
                 self._buffer = self.on_bytes(self._buffer, now)
 
+    def next_wakeup(self, now: float) -> float:
+        """When the device next wants to act on its own (streaming devices: the next line)."""
+        return now + _TICK_S
+
     def _tick(self, now: float) -> None:
         dt = now - self._last_tick
-        if dt >= _TICK_S:
+        if dt > 0:
             with self.lock:
                 self.physics(now, dt)
             self._last_tick = now
@@ -657,6 +662,9 @@ class RazorEmulator(PtyDevice):
         self.lines = 0
         self._next_line_s = 0.0
 
+    def next_wakeup(self, now: float) -> float:
+        return min(self._next_line_s, now + _TICK_S)
+
     def on_bytes(self, buffer: bytes, now: float) -> bytes:
         self.stats.count("command")  # '#o…' output-mode commands: accepted silently
         return b""
@@ -665,7 +673,7 @@ class RazorEmulator(PtyDevice):
         self.yaw_deg = (self.yaw_deg - math.degrees(self.yaw_rate_rad_s) * dt + 180) % 360 - 180
         if now < self._next_line_s:
             return
-        self._next_line_s = now + 1.0 / self.rate_hz
+        self._next_line_s = max(self._next_line_s + 1.0 / self.rate_hz, now - 0.05)
         noise = self.rng.gauss
         sample = razor.RazorSample(
             self.yaw_deg, noise(0, 0.05), noise(0, 0.05),

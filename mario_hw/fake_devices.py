@@ -45,7 +45,7 @@ def make_devices(folder: Path, servo_backend: str = "herkulex",
 
 def snapshot(devices: dict[str, PtyDevice]) -> dict[str, Any]:
     """What every device has been told and where it is now (JSON-ready)."""
-    out: dict[str, Any] = {}
+    out: dict[str, Any] = {"t_monotonic_s": time.monotonic()}  # CLOCK_MONOTONIC: system-wide
     for name, dev in devices.items():
         with dev.lock:
             entry: dict[str, Any] = {"plugged": dev.plugged, "requests": dict(dev.stats.requests),

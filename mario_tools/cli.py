@@ -34,6 +34,7 @@ GROUPS: dict[str, dict[str, tuple[str, str]]] = {
         "fusion": ("mario_tools.bench.fusion", "microseconds per EKF predict + update"),
         "replay": ("mario_tools.bench.replay", "messages per second through bag replay"),
         "teleop": ("mario_teleop.closed_loop", "route follower closed loop: cross-track, µs/step"),
+        "hw": ("mario_hw.bench", "serial round trip, loop rate, stop time on emulated devices"),
     },
     "plot": {
         "singularity": ("mario_tools.plots.singularity", "thesis Figs 5.4, 5.6, 5.7"),
