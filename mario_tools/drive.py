@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-dir", default=None, help="keep node logs here")
     parser.add_argument("--timeout", type=float, default=None, help="wall-clock limit, s")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--driver", choices=("twin", "hw-fake"), default="twin",
+                        help="twin (default), or hw-fake: the robot graph on emulated "
+                             "devices (mario_tools/hw_drive.py, docs/hw.md)")
 
 
 def _world_for(route: str, world: str | None) -> str:
@@ -107,6 +110,10 @@ def _fusion_params(name: str) -> dict[str, Any]:
 
 def run(args: argparse.Namespace) -> int:
     """Run one drive and report it."""
+    if getattr(args, "driver", "twin") == "hw-fake":
+        from mario_tools.hw_drive import run_hw_fake
+
+        return run_hw_fake(args)
     from mario_tools import launcher as lch
 
     world = _world_for(args.route, args.world)

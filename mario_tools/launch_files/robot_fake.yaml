@@ -24,3 +24,5 @@ nodes:
   fusion: {node: fusion, params_file: mario_fusion/config/wo_imu.yaml}  # wheel odom + IMU
   route:  {node: route, required: true, enabled: false,
            params: {pose_topic: /wheel/odom, anchor: start}}   # exits 0 when the route is done
+  recorder: {module: mario_tools.bag.record_node, enabled: false,   # `mario drive --driver hw-fake`
+             args: [-o, drive-bag, /joint_commands, /joint_states, /wheel/odom, /imu/data, /odometry/filtered]}
