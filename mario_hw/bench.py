@@ -115,7 +115,9 @@ def measure(folder: Path, samples: int, seconds: float) -> dict[str, Any]:
             time.sleep(max(0.0, next_t - time.monotonic()))
         out["paced_50hz"] = {"rate_hz": round(n / (time.monotonic() - t_start), 1),
                              "cycles_over_period_pct": round(100 * late / n, 1)}
-        last_command = time.monotonic()
+        driver.command(STEER, WHEEL)
+        driver.cycle()
+        last_command = driver.last_command_s or time.monotonic()
         zero_sent = at_rest = None
         while time.monotonic() - last_command < 2.0 and at_rest is None:
             driver.cycle()

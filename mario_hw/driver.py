@@ -137,6 +137,11 @@ class HwDriver:
         self._command = (steer, wheel)
         self._command_s = self.clock() if now_s is None else now_s
 
+    @property
+    def last_command_s(self) -> float | None:
+        """When the last accepted command arrived (the driver's clock)."""
+        return self._command_s
+
     # -- the cycle ---------------------------------------------------------------------
 
     def failing(self) -> list[str]:
