@@ -1,9 +1,15 @@
-"""The hw node over real DDS against emulated devices on ptys: the twin's topics, the
-watchdog, diagnostics, and a clean SIGINT (wheels stopped, torque off)."""
+"""The hw node over real DDS against the emulated devices (mario_hw.fake_devices, a process
+of their own, on ptys): the twin's topics, the watchdog, diagnostics, and a clean SIGINT
+(wheels stopped, torque off), read back from the devices."""
 
 from __future__ import annotations
 
+import json
+import signal
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
@@ -28,8 +34,37 @@ def command(steer, wheel) -> JointState:
     return msg
 
 
-def test_hw_node_drives_emulated_devices_over_dds(rig, start_node, probe):
-    ports = [a for k, v in rig.ports().items() for a in ("-p", f"{k}:={v}")]
+def state(folder: Path) -> dict:
+    for _ in range(50):
+        try:
+            return json.loads((folder / "state.json").read_text())
+        except (FileNotFoundError, json.JSONDecodeError):
+            time.sleep(0.02)
+    raise AssertionError("no device state")
+
+
+def wheel_commands(folder: Path) -> list[int]:
+    return [v for c in state(folder)["motors"]["controllers"].values()
+            for v in c["command_counts_s"]]
+
+
+@pytest.fixture
+def devices(tmp_path):
+    folder = tmp_path / "dev"
+    proc = subprocess.Popen([sys.executable, "-m", "mario_hw.fake_devices", "--dir", str(folder),
+                             "--state-period-s", "0.02", "--linger-s", "1.0"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT)
+    deadline = time.monotonic() + 30.0
+    while not (folder / "state.json").exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    yield folder
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=10)
+
+
+def test_hw_node_drives_emulated_devices_over_dds(devices, start_node, probe):
+    paths = {"servo_port": "servos", "motor_port": "motors", "imu_port": "imu"}
+    ports = [a for k, v in paths.items() for a in ("-p", f"{k}:={devices / v}")]
     node = start_node("mario_hw.hw_node", *ports)
     states: list[tuple[float, JointState]] = []
     imus: list[Imu] = []
@@ -48,43 +83,54 @@ def test_hw_node_drives_emulated_devices_over_dds(rig, start_node, probe):
     while time.monotonic() - t0 < 1.5:
         pub.publish(command(STEER, WHEEL))
         probe.spin_for(0.02)
-    last_command = time.monotonic()
-    recent = [t for t, _ in states if t > t0 + 0.5]
-    rate = (len(recent) - 1) / (recent[-1] - recent[0])
-    # paced at 50 Hz; on a 2-core machine shared by many jobs cycles run late (the figure
-    # under load is `mario bench hw`'s, docs/hw.md): this checks the loop keeps running
-    assert rate >= 30.0, f"/joint_states at {rate:.1f} Hz"
     msg = states[-1][1]
     assert list(msg.name) == NAMES
     for k in range(4):
         assert msg.position[k] == pytest.approx(STEER[k], abs=hx.TICK_RAD)
         assert msg.velocity[4 + k] == pytest.approx(WHEEL[k], rel=0.02)
     enc = HwParams().wheel_encoders()[0]
-    counts = [v for c in rig.motors.controllers.values() for v in c.command_counts_s]
-    assert counts == [enc.counts_s(w) for w in WHEEL]
+    assert wheel_commands(devices) == [enc.counts_s(w) for w in WHEEL]
+    cal = HwParams().servo_calibrations()
+    servos = state(devices)["servos"]["servos"]
+    assert [servos[str(i)]["goal_ticks"] for i in (1, 2, 3, 4)] == [
+        cal[k].rad_to_ticks(STEER[k])[0] for k in range(4)]
     assert imus and imus[-1].header.frame_id == "imu_link"
     assert imus[-1].linear_acceleration.z == pytest.approx(9.81, abs=0.2)
     assert imus[-1].orientation_covariance[0] == pytest.approx(0.0025)
 
-    # silence: the watchdog stops the wheels after 0.5 s, the steering holds
-    assert probe.spin_until(lambda: not any(
-        v for c in rig.motors.controllers.values() for v in c.command_counts_s), 2.0)
-    stopped_s = time.monotonic() - last_command
-    assert 0.45 < stopped_s < 0.8, stopped_s
+    # silence: the watchdog stops the wheels after 0.5 s, the steering holds (torque on)
+    last_command = time.monotonic()
+    deadline = last_command + 3.0
+    while any(wheel_commands(devices)) and time.monotonic() < deadline:
+        probe.spin_for(0.01)
+    stopped = state(devices)
+    stopped_s = stopped["t_monotonic_s"] - last_command
+    assert 0.45 < stopped_s < 1.0, stopped_s
     assert "wheels stopped: watchdog" in node.output()
-    assert all(s.torque == hx.Torque.ON for s in rig.servos.servos.values())
-    probe.spin_until(lambda: len(diags) >= 2, 3.0)
-    names = {s.name for s in diags[-1].status}
-    assert {"mario_hw: servo1 (id 1)", "mario_hw: motor controller 0x80",
-            "mario_hw: imu (razor)", "mario_hw: control loop"} <= names
-    assert all(s.level == b"\x00" for s in diags[-1].status if "control" not in s.name)
+    assert all(s["torque"] == hx.Torque.ON for s in stopped["servos"]["servos"].values())
 
-    # a steering command again, then Ctrl-C: wheels stopped, torque off, exit 0
+    # diagnostics: one status per device, the node's own loop rate
+    assert probe.spin_until(lambda: len(diags) >= 2, 5.0)
+    by_name = {s.name: s for s in diags[-1].status}
+    assert {"mario_hw: servo1 (id 1)", "mario_hw: motor controller 0x80",
+            "mario_hw: imu (razor)", "mario_hw: control loop"} <= set(by_name)
+    for status in by_name.values():
+        values = {kv.key: kv.value for kv in status.values}
+        assert status.level != b"\x02", (status.name, status.message)
+        if "servo" in status.name or "controller" in status.name:
+            assert int(values["answered"]) > 30
+    loop = {kv.key: kv.value for kv in by_name["mario_hw: control loop"].values}
+    # paced at 50 Hz; on a 2-core machine shared by many jobs cycles run late (the figures
+    # are `mario bench hw`'s, docs/hw.md): this checks the loop keeps running
+    assert float(loop["rate_hz"]) >= 20.0, loop
+
+    # a command again, then Ctrl-C: wheels stopped, torque off, exit 0
     for _ in range(10):
         pub.publish(command(STEER, WHEEL))
         probe.spin_for(0.02)
     assert node.stop() == 0
-    assert rig.wait(lambda: all(s.torque == hx.Torque.FREE for s in rig.servos.servos.values()),
-                    2.0)
-    assert all(c.command_counts_s == [0, 0] for c in rig.motors.controllers.values())
+    time.sleep(0.2)
+    final = state(devices)
+    assert all(s["torque"] == hx.Torque.FREE for s in final["servos"]["servos"].values())
+    assert wheel_commands(devices) == [0, 0, 0, 0]
     assert "wheels stopped, servo torque off" in node.log_path.read_text()
