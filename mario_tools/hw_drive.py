@@ -121,15 +121,26 @@ def tracking_from_bag(bag: Path) -> dict[str, Any]:
             math.dist(a, b) for a, b in itertools.pairwise(odom)), 2)
     times = [c[0] for c in cmds]
     best: tuple[float, float, list[float], list[float]] | None = None
+    best_steer: tuple[float, list[float]] | None = None
     for lag_s in _LAGS_S:  # the lag at which the states match the commands best
         steer_err, wheel_err = _errors(cmds, times, states, lag_s)
         if wheel_err and (best is None or statistics.median(wheel_err) < best[0]):
             best = (statistics.median(wheel_err), lag_s, steer_err, wheel_err)
-    if best is not None:
-        _, lag_s, steer_err, wheel_err = best
+        if steer_err and (best_steer is None or statistics.median(steer_err) < best_steer[0]):
+            best_steer = (statistics.median(steer_err), steer_err)
+    if best is not None and best_steer is not None:
+        _, lag_s, _, wheel_err = best
         out["command_to_state_lag_s"] = lag_s
-        out["steer_error_rad"] = _stats(steer_err)
+        out["steer_error_rad"] = _stats(best_steer[1])
         out["wheel_rate_error_rad_s"] = _stats(wheel_err)
+    if cmds and states:
+        # at rest after the route (the same steering command for the last 0.5 s): the
+        # steering sits where it was told to be
+        t_end, end_steer, _ = states[-1]
+        recent = [c for c in cmds if t_end - 0.5 <= c[0] <= t_end]
+        if recent and all(c[1] == recent[0][1] for c in recent):
+            out["final_steer_error_rad"] = round(max(
+                abs(a - b) for a, b in zip(end_steer, recent[0][1], strict=True)), 4)
     return out
 
 

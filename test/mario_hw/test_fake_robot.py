@@ -15,7 +15,7 @@ pytestmark = pytest.mark.slow
 def test_hw_fake_drive_round_trips_commands_through_the_devices(tmp_path):
     out = subprocess.run(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--driver", "hw-fake", "--route",
-         "rectangle:0.4x0.3", "--speed", "0.5", "--json", "--log-dir", str(tmp_path),
+         "rectangle:0.6x0.4:0.15", "--speed", "0.5", "--json", "--log-dir", str(tmp_path),
          "--timeout", "150"], capture_output=True, text=True, timeout=200)
     assert out.returncode == 0, out.stderr[-3000:]
     r = json.loads(out.stdout)
@@ -26,11 +26,13 @@ def test_hw_fake_drive_round_trips_commands_through_the_devices(tmp_path):
     # clean shutdown reached the devices: torque free, zero speed
     assert set(d["servo_torque_after_shutdown"].values()) == {0}
     assert all(v == [0, 0] for v in d["speed_after_shutdown_counts_s"].values())
-    # /joint_states follow /joint_commands within a servo tick (0.0057 rad) and 1 % of a
-    # 3 rad/s wheel rate, a few cycles later
-    assert r["steer_error_rad"]["median"] < 0.01
-    assert r["wheel_rate_error_rad_s"]["median"] < 0.03
+    # /joint_states follow /joint_commands a few cycles later (the servos at their rate
+    # limit, the wheels at their acceleration); at rest the steering is where it was told to
+    # be, within a servo tick (0.0057 rad)
+    assert r["steer_error_rad"]["median"] < 0.05
+    assert r["wheel_rate_error_rad_s"]["median"] < 0.05
     assert 0.0 < r["command_to_state_lag_s"] <= 0.12
+    assert r["final_steer_error_rad"] < 0.006
     assert r["wheel_odom_distance_m"] > 1.0
     joy = (tmp_path / "joy.log").read_text()
     assert "Opened joystick: fake-devices/js0" in joy               # the emulated pad

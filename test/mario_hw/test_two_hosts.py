@@ -110,7 +110,7 @@ discovery: system_default
 nodes:
   teleop: {node: teleop, name: teleop_twist_joy_node, params_file: mario_teleop/config/teleop.yaml}
   route:  {node: route, required: true,
-           params: {route: "rectangle:0.4x0.3", speed_m_s: 0.5, pose_topic: /wheel/odom,
+           params: {route: "rectangle:0.6x0.4:0.15", speed_m_s: 0.5, pose_topic: /wheel/odom,
                     anchor: start}}
 """
 
