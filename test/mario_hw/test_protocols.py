@@ -211,3 +211,14 @@ def test_wheel_encoder_conversion():
     assert rc.WheelEncoder(2000.0, direction=-1).counts_s(math.pi) == -1000
     with pytest.raises(HwConfigError):
         enc.counts_s(math.inf)
+
+
+def test_herkulex_eep_requests_by_the_manual_formula():
+    # EEP_READ id=0xFD, model number (address 0, 2 bytes): size 9; 09^FD^02^00^02 = F4
+    assert hx.encode(hx.eep_read(0xFD, hx.Eep.MODEL_NO1, 2)) == bytes.fromhex(
+        "ffff09fd02" "f40a" "0002")
+    # EEP_WRITE id=0xFD, ACK policy (address 7) = 1: 0A^FD^01^07^01^01 = F1 → F0; ~F0 & FE = 0E
+    assert hx.encode(hx.eep_write(0xFD, hx.Eep.ACK_POLICY, b"\x01")) == bytes.fromhex(
+        "ffff0afd01" "f00e" "070101")
+    assert hx.decode(hx.encode(hx.torque(1, hx.Torque.ON))).data == b"\x34\x01\x60"
+    assert hx.encode(hx.clear_errors(1))[7:] == b"\x30\x02\x00\x00"
