@@ -100,12 +100,14 @@ def test_hw_node_drives_emulated_devices_over_dds(devices, start_node, probe):
 
     # silence: the watchdog stops the wheels after 0.5 s, the steering holds (torque on)
     last_command = time.monotonic()
-    deadline = last_command + 3.0
+    deadline = last_command + 4.0
     while any(wheel_commands(devices)) and time.monotonic() < deadline:
         probe.spin_for(0.01)
     stopped = state(devices)
     stopped_s = stopped["t_monotonic_s"] - last_command
-    assert 0.45 < stopped_s < 1.0, stopped_s
+    # not before the 0.5 s watchdog; the upper bound is loose because a loaded CI machine can
+    # stall the node for a while (the tight figure is test_faults' and `mario bench hw`'s)
+    assert 0.45 < stopped_s < 2.5, stopped_s
     assert "wheels stopped: watchdog" in node.output()
     assert all(s["torque"] == hx.Torque.ON for s in stopped["servos"]["servos"].values())
 
