@@ -1,1 +1,2 @@
-"""Serial drivers for the real robot (servos, DC motor controllers, IMU). Not built yet."""
+"""The robot's hardware driver: HerkuleX (or Dynamixel) steering servos, RoboClaw-compatible
+motor controllers and the Razor IMU over serial, behind the twin's topics (docs/hw.md)."""

@@ -86,7 +86,7 @@ def measure(folder: Path, samples: int, seconds: float) -> dict[str, Any]:
             driver.servos.read(k % 4)
             servo.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            driver.motors._read(0x80, 78)  # READ_ENCODERS, the shortest full reply
+            driver.motors.read_encoders(0x80)  # the shortest full reply
             motor.append(time.perf_counter() - t0)
         wire = lambda n: n * 10 / params.servo_baud * 1e3  # noqa: E731
         out["round_trip"] = {"herkulex_ram_read": {**_ms(servo), "wire_ms": round(wire(26), 3)},

@@ -382,6 +382,10 @@ class RoboclawBus:
         return MotorReading((e1.rad(counts.m1_counts), e2.rad(counts.m2_counts)),
                             (e1.rad(s1), e2.rad(s2)))
 
+    def read_encoders(self, address: int) -> rc.Encoders:
+        """Both encoder counts of controller ``address`` (one transaction)."""
+        return rc.parse_encoders(self._read(address, rc.Cmd.READ_ENCODERS))
+
     def battery_v(self, address: int) -> float:
         """Main battery voltage seen by controller ``address``."""
         return int.from_bytes(self._read(address, rc.Cmd.READ_MAIN_BATTERY), "big") / 10.0
