@@ -43,3 +43,21 @@ def test_fastdds_profile_has_no_multicast_and_one_allowed_interface():
 def test_systemd_unit_stops_the_graph_with_sigint():
     unit = (DEPLOY / "mario-robot.service").read_text()
     assert "KillSignal=SIGINT" in unit and "mario launch robot" in unit
+
+
+def test_mario_launch_robot_fake_devices_is_the_emulated_graph(tmp_path):
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-m", "mario_tools.cli", "launch"]
+    out = subprocess.run([*cmd, "robot", "--fake-devices", "--dry-run", "--log-dir",
+                          str(tmp_path)], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert "-m mario_hw.fake_devices --dir fake-devices" in out.stdout
+    assert "-m mario_hw.hw_node" in out.stdout and "-m mario_teleop.joy_node" in out.stdout
+    assert "ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST" in out.stdout   # never on the network
+    hw = (tmp_path / "params" / "hw.yaml").read_text()
+    assert "servo_port: fake-devices/servos" in hw
+    wrong = subprocess.run([*cmd, "sim", "--fake-devices", "--dry-run"], capture_output=True,
+                           text=True, timeout=60)
+    assert wrong.returncode == 2 and "robot graph only" in wrong.stderr
