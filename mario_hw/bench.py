@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shutil
 import signal
 import statistics
 import subprocess
@@ -148,6 +149,7 @@ def run(args: argparse.Namespace) -> int:
     finally:
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=10)
+        shutil.rmtree(folder, ignore_errors=True)
     result["load_average_1min"] = round(os.getloadavg()[0], 2)
     result["cpus"] = os.cpu_count()
     if args.json:
