@@ -112,6 +112,7 @@ class HwDriver:
         self.times = CycleTimes()
         self.clipped_commands = 0
         self.stopped_by = ""
+        self._next_log_s: dict[str, float] = {}
         self._pool = ThreadPoolExecutor(max_workers=2, thread_name_prefix="hw-bus")
         self._closed = False
 
@@ -126,14 +127,15 @@ class HwDriver:
                 now_s: float | None = None) -> None:
         """A /joint_commands: steering clipped to the joint limits (logged), NaN refused."""
         if not all(math.isfinite(v) for v in (*steer_rad, *wheel_rad_s)):
-            self.log("warn", f"refused non-finite joint command {steer_rad} {wheel_rad_s}")
+            self._throttled("nan", f"refused non-finite joint command {steer_rad} {wheel_rad_s}")
             return
         steer, clipped = core.clip_steering(steer_rad, self.params.steer_limit_rad)
         wheel, wclipped = core.clip_wheels(wheel_rad_s, self.params.max_wheel_rate_rad_s)
         if clipped or wclipped:
             self.clipped_commands += 1
-            self.log("warn", f"joint command clipped to the limits: servo {clipped} "
-                             f"motor {wclipped} (steer {steer_rad}, wheel {wheel_rad_s})")
+            self._throttled("clip", f"joint command clipped to the limits: servo {clipped} "
+                                    f"motor {wclipped} (steer {steer_rad}, wheel {wheel_rad_s}; "
+                                    f"{self.clipped_commands} clipped so far)")
         self._command = (steer, wheel)
         self._command_s = self.clock() if now_s is None else now_s
 
@@ -141,6 +143,13 @@ class HwDriver:
     def last_command_s(self) -> float | None:
         """When the last accepted command arrived (the driver's clock)."""
         return self._command_s
+
+    def _throttled(self, key: str, text: str, period_s: float = 1.0) -> None:
+        """A warning at most once per ``period_s`` for ``key`` (commands come at 50 Hz)."""
+        now = self.clock()
+        if now >= self._next_log_s.get(key, -math.inf):
+            self._next_log_s[key] = now + period_s
+            self.log("warn", text)
 
     # -- the cycle ---------------------------------------------------------------------
 

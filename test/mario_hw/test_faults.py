@@ -169,9 +169,11 @@ def test_servo_alarm_is_decoded_cleared_and_torque_restored(rig):
 def test_steering_beyond_the_joint_limits_is_clipped_and_logged(rig):
     driver = make_driver(rig)
     try:
-        driver.command((math.radians(175.0), 0.0, 0.0, 0.0), (0.0,) * 4)
+        for _ in range(20):  # at 50 Hz: logged once a second, counted every time
+            driver.command((math.radians(175.0), 0.0, 0.0, 0.0), (0.0,) * 4)
         driver.cycle()
-        assert any("clipped" in t for _, t in rig.logs)
+        assert sum("clipped" in t for _, t in rig.logs) == 1
+        assert driver.clipped_commands == 20
         cal = driver.params.servo_calibrations()[0]
         assert rig.servos.servos[1].last_goal_ticks == cal.rad_to_ticks(
             driver.params.steer_limit_rad)[0]
