@@ -6,6 +6,8 @@
 # Anyone on that subnet can then publish /cmd_vel: keep the robot on its own network, and use a
 # copy with `discovery: localhost` when no station is needed. Wall-clock time, no /clock.
 # The drivers respawn (a serial device or pad unplugged and plugged back); schema: docs/launch.md.
+# Without a robot: `mario launch robot --fake-devices` (robot_fake.yaml). Wiring, udev names,
+# the systemd unit and the NUC + Jetson split on static peers: docs/hw.md and deploy/.
 graph: robot
 domain_id: 17
 discovery: subnet
