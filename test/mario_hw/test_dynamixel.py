@@ -77,10 +77,11 @@ def test_driver_steers_dynamixel_servos(tmp_path):
         deadline = time.monotonic() + 20.0
         while not (folder / "state.json").exists() and time.monotonic() < deadline:
             time.sleep(0.05)
-        t0 = time.monotonic()
-        while time.monotonic() - t0 < 1.0:
+        good, deadline = 0, time.monotonic() + 30.0
+        while good < 30 and time.monotonic() < deadline:  # cycles, not seconds: CI load varies
             driver.command(steer, (1.0,) * 4)
             sample = driver.cycle()
+            good += sample.fresh
             time.sleep(0.01)
         time.sleep(0.3)
         state = json.loads((folder / "state.json").read_text())["servos"]

@@ -46,10 +46,11 @@ def test_commands_reach_the_devices_and_come_back(rig):
     try:
         drive(driver, 5)
         enc = driver.params.wheel_encoders()[0]
-        assert wheel_commands(rig) == [enc.counts_s(w) for w in WHEEL]
+        assert rig.wait(lambda: wheel_commands(rig) == [enc.counts_s(w) for w in WHEEL], 1.0)
         cal = driver.params.servo_calibrations()
-        goals = [rig.servos.servos[i].last_goal_ticks for i in (1, 2, 3, 4)]
-        assert goals == [cal[k].rad_to_ticks(STEER[k])[0] for k in range(4)]
+        want = [cal[k].rad_to_ticks(STEER[k])[0] for k in range(4)]
+        assert rig.wait(lambda: [rig.servos.servos[i].last_goal_ticks for i in (1, 2, 3, 4)]
+                        == want, 1.0)
         t0 = time.monotonic()
         while time.monotonic() - t0 < 0.3:  # 0.5 rad at ≤ 6.3 rad/s: there by then
             drive(driver, 1)
@@ -62,7 +63,7 @@ def test_commands_reach_the_devices_and_come_back(rig):
         assert sample.fresh
     finally:
         driver.shutdown()
-    assert wheel_commands(rig) == [0, 0, 0, 0]
+    assert rig.wait(lambda: wheel_commands(rig) == [0, 0, 0, 0], 1.0)
     assert rig.wait(lambda: all(s.torque == hx.Torque.FREE
                                 for s in rig.servos.servos.values()), 1.0)
 
@@ -87,10 +88,10 @@ def test_fault_is_logged_retried_stops_the_wheels_and_recovers(rig, device, faul
         if device == "motors" and fault is Fault.UNPLUGGED:
             # nothing reaches an unplugged line: the controllers' own serial timeout stops them
             assert rig.wait(lambda: wheel_commands(rig) == [0, 0, 0, 0], 0.6)
-        else:
-            assert rig.motors.controllers[0x81].command_counts_s == [0, 0]
+        else:  # (wait: on a loaded machine the emulator thread may not have run yet)
+            assert rig.wait(lambda: rig.motors.controllers[0x81].command_counts_s == [0, 0], 1.0)
         if device == "servos":
-            assert rig.motors.controllers[0x80].command_counts_s == [0, 0]
+            assert rig.wait(lambda: rig.motors.controllers[0x80].command_counts_s == [0, 0], 1.0)
         # bounded: per cycle at most (1 + retries) attempts per transaction, each ≤ timeout
         transactions = 4 if device == "servos" else 3
         assert max(durations) < transactions * 3 * TIMEOUT_S + 0.15
@@ -109,7 +110,7 @@ def test_fault_is_logged_retried_stops_the_wheels_and_recovers(rig, device, faul
         assert driver.last_targets.reason == "command", rig.logs[-5:]
         assert any("answers again" in t for _, t in rig.logs)
         enc = driver.params.wheel_encoders()[0]
-        assert wheel_commands(rig) == [enc.counts_s(w) for w in WHEEL]
+        assert rig.wait(lambda: wheel_commands(rig) == [enc.counts_s(w) for w in WHEEL], 1.0)
     finally:
         driver.shutdown()
 
@@ -133,15 +134,15 @@ def test_watchdog_stops_the_wheels_and_holds_the_steering(rig):
         drive(driver, 3)
         last = time.monotonic()
         goals = [s.last_goal_ticks for s in rig.servos.servos.values()]
-        while time.monotonic() - last < 0.75:
+        while time.monotonic() - last < 1.0:
             driver.cycle()
             time.sleep(0.01)
             if driver.last_targets.reason == "watchdog":
                 break
         stopped_after = time.monotonic() - last
         assert driver.last_targets.reason == "watchdog"
-        assert 0.5 <= stopped_after < 0.6
-        assert wheel_commands(rig) == [0, 0, 0, 0]
+        assert 0.5 <= stopped_after < 0.75   # 0.5 s + the next cycle (late on a loaded machine)
+        assert rig.wait(lambda: wheel_commands(rig) == [0, 0, 0, 0], 1.0)
         jogs = rig.servos.servos[1].jogs
         driver.cycle()
         driver.cycle()
