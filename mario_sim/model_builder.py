@@ -39,6 +39,10 @@ class ActuatorParams:
     wheel_solref: tuple[float, float] = (0.005, 1.0)
     wheel_armature_kgm2: float = 0.002
     wheel_friction: tuple[float, float, float] = (0.9, 0.01, 0.001)
+    #: each wheel's true radius over the nominal (field conditions: build tolerance)
+    wheel_radius_scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    #: first-order lag of each wheel's speed loop, s (0: the ideal instant velocity servo)
+    motor_lag_s: float = 0.0
 
 
 def _fmt(values: NDArray[np.float64] | tuple[float, ...] | list[float]) -> str:
@@ -72,14 +76,14 @@ def _pose_attrs(tf: NDArray[np.float64] | None) -> str:
 
 
 def _geom_xml(geom: yourdfpy.Geometry, origin: NDArray[np.float64] | None, cls: str,
-              rgba: str | None, name: str | None = None) -> str:
+              rgba: str | None, name: str | None = None, radius_scale: float = 1.0) -> str:
     if geom.box is not None:
         shape = f'type="box" size="{_fmt(np.asarray(geom.box.size) / 2)}"'
     elif geom.cylinder is not None and cls == "wheel":
         # A wheel touches the ground in one patch. MuJoCo's cylinder-plane contact puts two
         # points at the rims, whose scrub stalled the 1 N m steering servo in place; an
         # ellipsoid with the cylinder's radius and width rolls the same and touches once.
-        r, half = geom.cylinder.radius, geom.cylinder.length / 2
+        r, half = geom.cylinder.radius * radius_scale, geom.cylinder.length / 2
         shape = f'type="ellipsoid" size="{r:.6g} {r:.6g} {half:.6g}"'
     elif geom.cylinder is not None:
         shape = f'type="cylinder" size="{geom.cylinder.radius:.6g} {geom.cylinder.length / 2:.6g}"'
@@ -106,7 +110,7 @@ def _inertial_xml(link: yourdfpy.Link) -> str:
 
 
 def _robot_body(urdf: yourdfpy.URDF, link_name: str, camera: StereoCameraModel | None,
-                indent: int) -> list[str]:
+                indent: int, radius_scale: tuple[float, ...] = (1.0,) * 4) -> list[str]:
     """The MJCF children of body ``link_name``: inertial, geoms, sites, child bodies."""
     pad = " " * indent
     link = urdf.link_map[link_name]
@@ -122,8 +126,9 @@ def _robot_body(urdf: yourdfpy.URDF, link_name: str, camera: StereoCameraModel |
                                    f"{link_name}_visual{k}"))
     for k, collision in enumerate(link.collisions):
         cls = "wheel" if wheel else "chassis"
+        scale = radius_scale[description.WHEEL_LINKS.index(link_name)] if wheel else 1.0
         out.append(pad + _geom_xml(collision.geometry, collision.origin, cls, None,
-                                   f"{link_name}_collision{k}"))
+                                   f"{link_name}_collision{k}", scale))
     if link_name == "imu_link":
         out.append(pad + '<site name="imu" size="0.01"/>')
     if link_name == "base_link":
@@ -151,29 +156,109 @@ def _robot_body(urdf: yourdfpy.URDF, link_name: str, camera: StereoCameraModel |
         elif joint.type != "fixed":
             msg = f"joint {joint.name!r} of type {joint.type!r} is not supported"
             raise ModelBuildError(msg)
-        out += _robot_body(urdf, joint.child, camera, indent + 2)
+        out += _robot_body(urdf, joint.child, camera, indent + 2, radius_scale)
         out.append(pad + "</body>")
     return out
+
+
+#: Visual height field grid, m: coarser than the collision grid (0.1 m) so that rendering
+#: costs about what the plane did; the bumps it smooths out are millimetres high.
+VISUAL_HFIELD_GRID_M = 0.4
+#: Trunks and posts reach this far below the local ground (no gap where the ground dips).
+_SINK_M = 0.1
+
+
+@dataclass(frozen=True)
+class HFieldSpec:
+    """A height field to fill after compiling: MuJoCo name, grid (nrow, ncol) and the
+    normalised [0, 1] data the physics writes into ``hfield_data``."""
+
+    name: str
+    nrow: int
+    ncol: int
+    data: NDArray[np.float32]
+
+
+def height_fields(world: World) -> list[HFieldSpec]:
+    """The collision and visual height fields of ``world`` (none for a flat plane)."""
+    t = world.terrain
+    if t is None or not t.params.rough:
+        return []
+    h = t.heights_m
+    lo, span = float(h.min()), max(float(np.ptp(h)), 1e-6)
+    step = max(1, round(VISUAL_HFIELD_GRID_M / t.grid_m))
+    nr, nc = h.shape
+    rows = np.unique(np.r_[np.arange(0, nr, step), nr - 1])
+    cols = np.unique(np.r_[np.arange(0, nc, step), nc - 1])
+    vis = h[np.ix_(rows, cols)]
+    if not (np.allclose(np.diff(rows), step) and np.allclose(np.diff(cols), step)):
+        # the last row/column fall off the coarse grid: resample it evenly instead
+        ys = np.linspace(0, nr - 1, len(rows))
+        xs = np.linspace(0, nc - 1, len(cols))
+        vis = np.array([np.interp(xs, np.arange(nc), h[round(y)]) for y in ys])
+    norm = ((h - lo) / span).astype(np.float32)
+    vis_norm = ((vis - lo) / span).astype(np.float32)
+    return [HFieldSpec("terrain", nr, nc, norm),
+            HFieldSpec("terrain_visual", vis.shape[0], vis.shape[1], vis_norm)]
+
+
+def _hfield_assets(world: World) -> list[str]:
+    t = world.terrain
+    if t is None or not t.params.rough:
+        return []
+    x0, x1, y0, y1 = t.extent_m
+    span = max(float(np.ptp(t.heights_m)), 1e-6)
+    return [f'    <hfield name="{spec.name}" nrow="{spec.nrow}" ncol="{spec.ncol}" '
+            f'size="{(x1 - x0) / 2:.6g} {(y1 - y0) / 2:.6g} {span:.6g} 0.2"/>'
+            for spec in height_fields(world)]
+
+
+def _ground_z(world: World, x_m: float, y_m: float) -> float:
+    t = world.terrain
+    if t is None or not t.params.rough:
+        return 0.0
+    return float(t.height_at(x_m, y_m))
 
 
 def _world_xml(world: World) -> list[str]:
     cx, cy = world.ground_center_m
     hx, hy = world.ground_half_m
-    out = [f'<geom name="ground" type="plane" pos="{cx:.6g} {cy:.6g} 0" size="{hx:.6g} {hy:.6g} '
-           f'0.1" material="ground" class="terrain"/>']
+    t = world.terrain
+    if t is not None and t.params.rough:
+        x0, x1, y0, y1 = t.extent_m
+        pos = f'{(x0 + x1) / 2:.6g} {(y0 + y1) / 2:.6g} {float(t.heights_m.min()):.6g}'
+        # collision at the full grid (hidden group 3); a coarser copy is what cameras see
+        out = [f'<geom name="ground" type="hfield" hfield="terrain" pos="{pos}" '
+               'class="terrain" group="3"/>',
+               f'<geom name="ground_visual" type="hfield" hfield="terrain_visual" pos="{pos}" '
+               'material="ground" class="foliage" group="0"/>']
+    else:
+        out = [f'<geom name="ground" type="plane" pos="{cx:.6g} {cy:.6g} 0" '
+               f'size="{hx:.6g} {hy:.6g} 0.1" material="ground" class="terrain"/>']
+    sink = _SINK_M if world.terrain is not None and world.terrain.params.rough else 0.0
     for k, tree in enumerate(world.trees):
-        zc = tree.trunk_height_m / 2
+        z = _ground_z(world, tree.x_m, tree.y_m)
+        zc = (tree.trunk_height_m + sink) / 2
         out.append(f'<geom name="trunk{k}" class="terrain" type="cylinder" material="bark" '
-                   f'pos="{tree.x_m:.4f} {tree.y_m:.4f} {zc:.4f}" '
+                   f'pos="{tree.x_m:.4f} {tree.y_m:.4f} {z - sink + zc:.4f}" '
                    f'size="{tree.trunk_radius_m:.4f} {zc:.4f}"/>')
         r = tree.canopy_radius_m
         out.append(f'<geom name="canopy{k}" class="foliage" type="ellipsoid" material="leaves" '
-                   f'pos="{tree.x_m:.4f} {tree.y_m:.4f} {tree.trunk_height_m + 0.7 * r:.4f}" '
+                   f'pos="{tree.x_m:.4f} {tree.y_m:.4f} {z + tree.trunk_height_m + 0.7 * r:.4f}" '
                    f'size="{r:.4f} {r:.4f} {1.1 * r:.4f}"/>')
     for k, (x, y) in enumerate(world.posts):
+        z = _ground_z(world, x, y)
+        zs = (f"{z - sink / 2 + 0.6:.4f}" if sink else "0.6",
+              f"{0.6 + sink / 2:.4f}" if sink else "0.6")
         out.append(f'<geom name="post{k}" class="terrain" type="box" material="bark" '
-                   f'pos="{x:.4f} {y:.4f} 0.6" size="0.05 0.05 0.6"/>')
+                   f'pos="{x:.4f} {y:.4f} {zs[0]}" size="0.05 0.05 {zs[1]}"/>')
     return out
+
+
+def _wheel_priority(world: World) -> str:
+    """With a friction map the wheels' friction (set per tick to the ground's μ under each
+    wheel) wins every contact: MuJoCo uses the higher-priority geom's friction."""
+    return ' priority="1"' if world.terrain is not None and world.terrain.params.patchy else ""
 
 
 def build_mjcf(world: World, camera: StereoCameraModel | None = None,
@@ -197,7 +282,11 @@ def build_mjcf(world: World, camera: StereoCameraModel | None = None,
     lim = desc.steer_limits[0]
     wlim = desc.wheel_limits[0]
     x0, y0, yaw0 = spawn_xy_yaw
-    z0 = desc.axle_height_m + 0.003
+    c0, s0 = np.cos(yaw0), np.sin(yaw0)
+    under = [_ground_z(world, x0 + c0 * wx - s0 * wy, y0 + s0 * wx + c0 * wy)
+             for wx, wy in desc.wheel_xy_m]
+    grow = desc.wheel_radius_m * (max(act.wheel_radius_scale) - 1.0)
+    z0 = desc.axle_height_m + 0.003 + max(under) + max(grow, 0.0)
     quat0 = f"{np.cos(yaw0 / 2):.6g} 0 0 {np.sin(yaw0 / 2):.6g}"
     lines = [
         '<mujoco model="mario">',
@@ -218,6 +307,7 @@ def build_mjcf(world: World, camera: StereoCameraModel | None = None,
         f'    <material name="ground" texture="ground" texrepeat="{hx / 2:.4g} {hy / 2:.4g}"/>',
         '    <material name="bark" texture="bark" texrepeat="1 3"/>',
         '    <material name="leaves" texture="leaves" texrepeat="2 2"/>',
+        *_hfield_assets(world),
         "  </asset>",
         "  <default>",
         '    <default class="visual"><geom contype="0" conaffinity="0" group="1" '
@@ -226,7 +316,7 @@ def build_mjcf(world: World, camera: StereoCameraModel | None = None,
         'density="0"/></default>',
         f'    <default class="wheel"><geom contype="2" conaffinity="1" group="3" density="0" '
         f'condim="4" friction="{_fmt(act.wheel_friction)}" '
-        f'solref="{_fmt(act.wheel_solref)}"/></default>',
+        f'solref="{_fmt(act.wheel_solref)}"{_wheel_priority(world)}/></default>',
         '    <default class="terrain"><geom contype="1" conaffinity="1" group="0" '
         'friction="0.9 0.01 0.001"/></default>',
         '    <default class="foliage"><geom contype="0" conaffinity="0" group="1"/></default>',
@@ -243,7 +333,7 @@ def build_mjcf(world: World, camera: StereoCameraModel | None = None,
         *("    " + line for line in _world_xml(world)),
         f'    <body name="base_link" pos="{x0:.6g} {y0:.6g} {z0:.6g}" quat="{quat0}">',
         '      <freejoint name="base_free"/>',
-        *_robot_body(urdf, "base_link", camera, 6),
+        *_robot_body(urdf, "base_link", camera, 6, act.wheel_radius_scale),
         "    </body>",
         "  </worldbody>",
         "  <actuator>",
@@ -254,9 +344,16 @@ def build_mjcf(world: World, camera: StereoCameraModel | None = None,
                      f'forcerange="{-lim.effort_nm:.6g} {lim.effort_nm:.6g}" '
                      f'ctrlrange="{lim.lower_rad:.6g} {lim.upper_rad:.6g}"/>')
     for name in description.WHEEL_JOINTS:
-        lines.append(f'    <velocity name="{name}" joint="{name}" kv="{act.wheel_kv_nms}" '
-                     f'forcerange="{-wlim.effort_nm:.6g} {wlim.effort_nm:.6g}" '
-                     f'ctrlrange="{-wlim.velocity_rad_s:.6g} {wlim.velocity_rad_s:.6g}"/>')
+        limits = (f'forcerange="{-wlim.effort_nm:.6g} {wlim.effort_nm:.6g}" '
+                  f'ctrlrange="{-wlim.velocity_rad_s:.6g} {wlim.velocity_rad_s:.6g}"')
+        if act.motor_lag_s > 0:  # the speed loop's set point reaches the motor with a lag
+            kv = act.wheel_kv_nms
+            lines.append(f'    <general name="{name}" joint="{name}" dyntype="filter" '
+                         f'dynprm="{act.motor_lag_s:.6g}" gainprm="{kv}" biastype="affine" '
+                         f'biasprm="0 0 {-kv}" {limits}/>')
+        else:
+            lines.append(f'    <velocity name="{name}" joint="{name}" kv="{act.wheel_kv_nms}" '
+                         f'{limits}/>')
     lines += [
         "  </actuator>",
         "  <sensor>",

@@ -20,7 +20,7 @@ from mario_description import robot as description
 from mario_description.worlds import World
 from mario_sim.camera_model import StereoCameraModel
 from mario_sim.errors import SimConfigError
-from mario_sim.model_builder import ActuatorParams, build_mjcf
+from mario_sim.model_builder import ActuatorParams, build_mjcf, height_fields
 
 _CAMERA_ZNEAR_M = 0.05
 _CAMERA_ZFAR_M = 150.0
@@ -43,11 +43,24 @@ class MarioPhysics:
     def __init__(self, world: World, camera: StereoCameraModel | None = None,
                  actuators: ActuatorParams | None = None,
                  spawn_xy_yaw: tuple[float, float, float] = (0.0, 0.0, 0.0),
-                 steer_rate_limit_rad_s: float | None = None) -> None:
+                 steer_rate_limit_rad_s: float | None = None,
+                 steer_zero_offset_rad: NDArray[np.float64] | None = None,
+                 steer_backlash_rad: float = 0.0) -> None:
         xml, assets = build_mjcf(world, camera, actuators, spawn_xy_yaw)
         self.model = mujoco.MjModel.from_xml_string(xml, assets)
+        for spec in height_fields(world):  # heights go in after compiling (float, not PNG)
+            hf = self.model.hfield(spec.name)
+            n = spec.nrow * spec.ncol
+            self.model.hfield_data[hf.adr[0]:hf.adr[0] + n] = spec.data.ravel()
         self.data = mujoco.MjData(self.model)
+        self.world = world
         self.camera = camera
+        #: steering zero offsets (the wheel sits at servo angle + offset) and horn backlash
+        self.steer_zero_offset_rad = (np.zeros(4) if steer_zero_offset_rad is None
+                                      else np.asarray(steer_zero_offset_rad, dtype=np.float64))
+        self.steer_backlash_rad = float(steer_backlash_rad)
+        self._play = np.zeros(4)  # where the wheel is pushed to inside the backlash
+        self._servo = np.zeros(4)  # the servo's own slewed position target
         desc = description.describe()
         self.steer_rate_limit_rad_s = (steer_rate_limit_rad_s if steer_rate_limit_rad_s
                                        else desc.steer_limits[0].velocity_rad_s)
@@ -65,6 +78,10 @@ class MarioPhysics:
         self._free_q = m.jnt_qposadr[free]
         self._free_v = m.jnt_dofadr[free]
         self._base_body = m.body("base_link").id
+        self._wheel_geoms = np.array([m.geom(f"{link}_collision0").id
+                                      for link in description.WHEEL_LINKS])
+        terrain = world.terrain
+        self._friction_map = terrain if terrain is not None and terrain.params.patchy else None
         self._sensor = {name: (m.sensor_adr[m.sensor(name).id], m.sensor_dim[m.sensor(name).id])
                         for name in ("imu_gyro", "imu_accel", "imu_quat")}
         # MuJoCo's clip planes are relative to the model extent (large for an orchard):
@@ -74,6 +91,7 @@ class MarioPhysics:
         self._steer_target = np.zeros(4)
         self._renderer: mujoco.Renderer | None = None
         mujoco.mj_forward(self.model, self.data)
+        self._update_wheel_friction()
 
     # --- time ------------------------------------------------------------------------------
     @property
@@ -91,10 +109,18 @@ class MarioPhysics:
         # the servo's own trajectory generator: the position target moves at the rate limit
         # (updated once per call; callers step a few milliseconds at a time)
         max_delta = self.steer_rate_limit_rad_s * self.timestep_s * n_steps
+        self._servo = self._servo + np.clip(self._steer_target - self._servo,
+                                            -max_delta, max_delta)
         ctrl = self.data.ctrl
-        current = ctrl[self._steer_u]
-        ctrl[self._steer_u] = current + np.clip(self._steer_target - current,
-                                                -max_delta, max_delta)
+        if self.steer_backlash_rad > 0 or np.any(self.steer_zero_offset_rad):
+            # the horn drags the wheel only once the play is taken up (backlash operator)
+            half = self.steer_backlash_rad / 2
+            horn = self._servo + self.steer_zero_offset_rad
+            self._play = np.clip(self._play, horn - half, horn + half)
+            ctrl[self._steer_u] = self._play
+        else:
+            ctrl[self._steer_u] = self._servo
+        self._update_wheel_friction()
         mujoco.mj_step(self.model, self.data, nstep=n_steps)
         if self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
             msg = f"physics diverged at t={self.time_s:.3f} s (bad qacc)"
@@ -121,6 +147,14 @@ class MarioPhysics:
         """(4,) steering angles ψ_i, rad."""
         return self.data.qpos[self._steer_q].copy()
 
+    def servo_angles_rad(self) -> NDArray[np.float64]:
+        """(4,) steering angles as the servos' own encoders read them: the wheel's angle less
+        its zero offset and less the backlash the horn has not taken up (ideal: ψ_i)."""
+        if self.steer_backlash_rad > 0 or np.any(self.steer_zero_offset_rad):
+            horn = self._servo + self.steer_zero_offset_rad
+            return self.steer_angles_rad() - self.steer_zero_offset_rad - (self._play - horn)
+        return self.steer_angles_rad()
+
     def steer_rates_rad_s(self) -> NDArray[np.float64]:
         """(4,) steering rates, rad/s."""
         return self.data.qvel[self._steer_v].copy()
@@ -139,6 +173,25 @@ class MarioPhysics:
         v = self.data.qvel[self._free_v:self._free_v + 6]
         rot = self.data.xmat[self._base_body].reshape(3, 3)
         return BaseState(q[:3].copy(), q[3:7].copy(), rot.T @ v[:3], v[3:6].copy())
+
+    # --- ground -------------------------------------------------------------------------
+    def wheel_ground_xy_m(self) -> NDArray[np.float64]:
+        """(4, 2) world x, y of each wheel's centre (its contact patch is below it)."""
+        return self.data.geom_xpos[self._wheel_geoms, :2].copy()
+
+    def wheel_friction(self) -> NDArray[np.float64]:
+        """(4,) sliding friction each wheel's contacts use now."""
+        return self.model.geom_friction[self._wheel_geoms, 0].copy()
+
+    def _update_wheel_friction(self) -> None:
+        """Friction patches: each wheel's contacts take the μ of the ground under it (the wheel
+        geoms have priority, so their friction is the contact's). Updated every call to
+        :meth:`step` (10 ms in the twin: 5 mm of travel at 0.5 m/s)."""
+        if self._friction_map is None:
+            return
+        xy = self.data.geom_xpos[self._wheel_geoms, :2]
+        self.model.geom_friction[self._wheel_geoms, 0] = self._friction_map.friction_at(
+            xy[:, 0], xy[:, 1])
 
     # --- IMU -------------------------------------------------------------------------------
     def _read(self, name: str) -> NDArray[np.float64]:

@@ -102,8 +102,12 @@ class ImuModel:
 
     def measure(self, gyro_true: NDArray[np.float64], accel_true: NDArray[np.float64],
                 quat_true_wxyz: NDArray[np.float64], dt_s: float,
+                yaw_disturbance_rad: float = 0.0,
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """One sample: (gyro rad/s, accel m/s², orientation quaternion w,x,y,z)."""
+        """One sample: (gyro rad/s, accel m/s², orientation quaternion w,x,y,z).
+
+        ``yaw_disturbance_rad`` adds a heading error from the surroundings (steel posts,
+        :class:`MagneticDisturbance`) to the AHRS orientation."""
         rng, n = self._rng, self.noise
         self.gyro_bias = self._gyro_bias.step(self.gyro_bias, dt_s, rng)
         self.accel_bias = self._accel_bias.step(self.accel_bias, dt_s, rng)
@@ -111,12 +115,45 @@ class ImuModel:
         gyro = gyro_true + self.gyro_bias + rng.normal(0, n.gyro_noise_rad_s, 3)
         accel = accel_true + self.accel_bias + rng.normal(0, n.accel_noise_m_s2, 3)
         err = np.array([rng.normal(0, n.attitude_noise_rad), rng.normal(0, n.attitude_noise_rad),
-                        float(self.yaw_error[0]) + rng.normal(0, n.yaw_noise_rad)])
+                        float(self.yaw_error[0]) + rng.normal(0, n.yaw_noise_rad)
+                        + yaw_disturbance_rad])
         # heading error is about the world z axis: pre-multiply
         quat = quat_multiply(quat_from_rotvec(np.array([0.0, 0.0, err[2]])),
                              quat_multiply(quat_true_wxyz, quat_from_rotvec(
                                  np.array([err[0], err[1], 0.0]))))
         return gyro, accel, quat / np.linalg.norm(quat)
+
+
+@dataclass(frozen=True)
+class MagneticDisturbance:
+    """AHRS heading error near steel posts: each post bends the local field, so the
+    magnetometer heading is off by Σ_k a_k·(r0 / max(d_k, r0))³ (a dipole's 1/d³ fall-off,
+    capped inside r0). a_k = ±U(0.5, 1)·a at a post's distance r0; the robot driving past
+    a row of posts sees a slowly wandering error."""
+
+    posts_xy_m: NDArray[np.float64]
+    amplitude_rad: NDArray[np.float64]
+    radius_m: float
+
+    @classmethod
+    def from_posts(cls, posts_xy_m: tuple[tuple[float, float], ...] | NDArray[np.float64],
+                   amplitude_rad: float, radius_m: float,
+                   rng: np.random.Generator) -> MagneticDisturbance | None:
+        """The disturbance of ``posts_xy_m`` (None when there are no posts or no error)."""
+        xy = np.asarray(posts_xy_m, dtype=np.float64).reshape(-1, 2)
+        if len(xy) == 0 or amplitude_rad <= 0:
+            return None
+        if radius_m <= 0:
+            msg = f"magnetic radius must be positive, got {radius_m}"
+            raise SimConfigError(msg)
+        amp = amplitude_rad * rng.uniform(0.5, 1.0, len(xy)) * rng.choice([-1.0, 1.0], len(xy))
+        return cls(xy, amp, radius_m)
+
+    def heading_error_rad(self, xy_m: NDArray[np.float64]) -> float:
+        """Heading error (rad) at the world position ``xy_m``."""
+        d = np.hypot(*(self.posts_xy_m - np.asarray(xy_m)[:2]).T)
+        return float(np.sum(self.amplitude_rad * (self.radius_m / np.maximum(d, self.radius_m))
+                            ** 3))
 
 
 @dataclass(frozen=True)

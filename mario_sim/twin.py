@@ -16,10 +16,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mario_description import robot as description
-from mario_description.worlds import OrchardParams, World, flat_field, orchard
+from mario_description.worlds import OrchardParams, World, flat_field, orchard, with_terrain
+from mario_sim import conditions as cnd
 from mario_sim import sensor_models as sm
 from mario_sim.camera_model import StereoCameraModel, preset
 from mario_sim.errors import SimConfigError
+from mario_sim.model_builder import ActuatorParams
 from mario_sim.physics import BaseState, MarioPhysics
 
 TICK_STEPS = 5  # physics steps per tick: 5 × 2 ms = 10 ms
@@ -65,6 +67,10 @@ class TwinParams:
     datum_latitude_deg: float = sm.GeodeticDatum.latitude_deg
     datum_longitude_deg: float = sm.GeodeticDatum.longitude_deg
     datum_altitude_m: float = sm.GeodeticDatum.altitude_m
+    #: field conditions preset (mario_sim.conditions): ideal | field | harsh, seeded by seed
+    conditions: str = "ideal"
+    #: preset fields overridden one by one (ROS parameters of the same names)
+    condition_overrides: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.world not in ("flat", "orchard"):
@@ -84,24 +90,41 @@ class TwinParams:
         if self.real_time_factor < 0:
             msg = f"real_time_factor must be >= 0 (0 = unpaced), got {self.real_time_factor}"
             raise SimConfigError(msg)
+        self.field_conditions()  # an unknown preset or a bad override fails here
 
     @classmethod
     def from_mapping(cls, values: dict[str, object]) -> TwinParams:
-        """Build from a parameter dict; unknown names are an error that lists them."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
+        """Build from a parameter dict; unknown names are an error that lists them.
+
+        Names of :class:`mario_sim.conditions.Conditions` fields override the preset;
+        a NaN value (the node's "not set") leaves the preset's value.
+        """
+        known = {f.name for f in fields(cls)} - {"condition_overrides"}
+        overrides = {k: float(v) for k, v in values.items()  # type: ignore[arg-type]
+                     if k in cnd.CONDITION_FIELDS and not math.isnan(float(v))}  # type: ignore[arg-type]
+        rest = {k: v for k, v in values.items() if k not in cnd.CONDITION_FIELDS}
+        unknown = sorted(set(rest) - known)
         if unknown:
-            msg = f"unknown twin parameters {unknown}; known: {sorted(known)}"
+            msg = (f"unknown twin parameters {unknown}; known: {sorted(known)} and the "
+                   f"conditions fields {sorted(cnd.CONDITION_FIELDS)}")
             raise SimConfigError(msg)
-        return cls(**values)  # type: ignore[arg-type]
+        return cls(**rest, condition_overrides=overrides)  # type: ignore[arg-type]
+
+    def field_conditions(self) -> cnd.Conditions:
+        """The conditions preset with this twin's overrides."""
+        return cnd.resolve(self.conditions, self.condition_overrides)
 
     def make_world(self) -> World:
-        """The world these parameters describe."""
+        """The world these parameters describe (with the preset's ground)."""
+        c = self.field_conditions()
         if self.world == "flat":
-            return flat_field(seed=self.seed)
-        return orchard(OrchardParams(rows=self.rows, row_length_m=self.row_length_m,
-                                     row_spacing_m=self.row_spacing_m,
-                                     tree_spacing_m=self.tree_spacing_m, seed=self.seed))
+            world = flat_field(seed=self.seed)
+        else:
+            world = orchard(OrchardParams(rows=self.rows, row_length_m=self.row_length_m,
+                                          row_spacing_m=self.row_spacing_m,
+                                          tree_spacing_m=self.tree_spacing_m, seed=self.seed,
+                                          steel_post_spacing_m=c.steel_post_spacing_m))
+        return with_terrain(world, c.terrain(), self.seed)
 
     def imu_noise(self) -> sm.ImuNoise:
         """The IMU noise figures."""
@@ -163,9 +186,24 @@ class Twin:
         self.rng = np.random.default_rng(params.seed)
         self.camera: StereoCameraModel | None = (
             None if params.camera == "off" else preset(params.camera))
-        self.physics = MarioPhysics(params.make_world(), self.camera,
+        self.conditions = params.field_conditions()
+        self.imperfections = cnd.draw_imperfections(self.conditions, params.seed)
+        imp = self.imperfections
+        actuators = None
+        if imp.motor_lag_s > 0 or np.any(imp.wheel_radius_scale != 1):
+            actuators = ActuatorParams(wheel_radius_scale=tuple(imp.wheel_radius_scale),
+                                       motor_lag_s=imp.motor_lag_s)
+        self.world = params.make_world()
+        self.physics = MarioPhysics(self.world, self.camera, actuators,
                                     spawn_xy_yaw=(params.spawn_x_m, params.spawn_y_m,
-                                                  params.spawn_yaw_rad))
+                                                  params.spawn_yaw_rad),
+                                    steer_zero_offset_rad=imp.steer_zero_offset_rad,
+                                    steer_backlash_rad=imp.steer_backlash_rad)
+        self.magnetic = sm.MagneticDisturbance.from_posts(
+            self.world.posts, math.radians(self.conditions.magnetic_heading_error_deg),
+            self.conditions.magnetic_radius_m, np.random.default_rng([params.seed, 0x3A6]))
+        self._rate_from_counts = self.conditions.encoder_rate_from_counts > 0
+        self._last_wheel: tuple[float, NDArray[np.float64]] | None = None
         self.imu = sm.ImuModel(params.imu_noise(), np.random.default_rng(params.seed + 1))
         self.datum = sm.GeodeticDatum(params.datum_latitude_deg, params.datum_longitude_deg,
                                       params.datum_altitude_m)
@@ -216,9 +254,12 @@ class Twin:
         if s["imu"].due(t):
             dt = max(t - self._imu_last_s, 1e-6)
             self._imu_last_s = t
+            yaw_disturbance = self.magnetic.heading_error_rad(
+                self.physics.base_state().position_m[:2]) if self.magnetic else 0.0
             gyro, accel, quat = self.imu.measure(self.physics.imu_gyro_rad_s(),
                                                  self.physics.imu_accel_m_s2(),
-                                                 self.physics.imu_quat_wxyz(), dt)
+                                                 self.physics.imu_quat_wxyz(), dt,
+                                                 yaw_disturbance)
             out.imu = ImuSample(gyro, accel, quat)
         if s["ground_truth"].due(t):
             out.ground_truth = self.ground_truth()
@@ -244,11 +285,17 @@ class Twin:
 
     def _joint_sample(self) -> JointSample:
         p = self.physics
-        steer, wheel = p.steer_angles_rad(), p.wheel_angles_rad()
+        steer, wheel = p.servo_angles_rad(), p.wheel_angles_rad()
         if self.params.quantise_encoders:
             steer = sm.quantise(steer, sm.SERVO_TICK_RAD)
             wheel = sm.quantise(wheel, sm.ENCODER_TICK_RAD)
-        return JointSample(steer, p.steer_rates_rad_s(), wheel, p.wheel_speeds_rad_s())
+        rate = p.wheel_speeds_rad_s()
+        if self._rate_from_counts:  # the motor controller counts ticks over its sample period
+            t = self.time_s
+            if self._last_wheel is not None and t > self._last_wheel[0]:
+                rate = (wheel - self._last_wheel[1]) / (t - self._last_wheel[0])
+            self._last_wheel = (t, wheel)
+        return JointSample(steer, p.steer_rates_rad_s(), wheel, rate)
 
     def _stereo_pair(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
         left, right = self.physics.render_stereo()

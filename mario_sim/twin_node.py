@@ -23,6 +23,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, NavSatFix
 
 from mario_sim import ros_conversions as conv
+from mario_sim.conditions import CONDITION_FIELDS
 from mario_sim.errors import SimConfigError
 from mario_sim.twin import Twin, TwinParams
 
@@ -40,8 +41,11 @@ class TwinNode(Node):
         # set entries made every spin of the hot loop several times slower.
         super().__init__("mario_twin", start_parameter_services=False)
         defaults = TwinParams()
-        for f in fields(TwinParams):
-            self.declare_parameter(f.name, getattr(defaults, f.name))
+        names = [f.name for f in fields(TwinParams) if f.name != "condition_overrides"]
+        for name in names:
+            self.declare_parameter(name, getattr(defaults, name))
+        for name in CONDITION_FIELDS:  # NaN: the preset's value
+            self.declare_parameter(name, float("nan"))
         self.declare_parameter("wait_for_commands_s", 0.0)
         # with wait_for_commands_s: also hold until this many nodes listen to ground truth
         # (a drive's route follower and its recorder), so nobody misses the start
@@ -49,7 +53,7 @@ class TwinNode(Node):
         self.declare_parameter("lockstep", False)
         self.declare_parameter("lockstep_topics", ["/joint_commands:0.04"])
         self.declare_parameter("lockstep_max_wait_s", 2.0)
-        values = {f.name: self.get_parameter(f.name).value for f in fields(TwinParams)}
+        values = {n: self.get_parameter(n).value for n in (*names, *CONDITION_FIELDS)}
         self.params = TwinParams.from_mapping(values)
         self.wait_for_commands_s = float(self.get_parameter("wait_for_commands_s").value)
         self.wait_for_listeners = int(self.get_parameter("wait_for_listeners").value)
@@ -84,7 +88,8 @@ class TwinNode(Node):
                         _LATEST))
         self._refused = 0
         self.get_logger().info(
-            f"twin up: world={self.params.world} camera={self.params.camera} "
+            f"twin up: world={self.params.world} conditions={self.params.conditions} "
+            f"seed={self.params.seed} camera={self.params.camera} "
             f"rtf={'max' if self.params.real_time_factor == 0 else self.params.real_time_factor}")
 
     def _on_command(self, msg: JointState) -> None:

@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rectangle:WxH | orchard-loop | crab-square[:S] | mixed | icr-sweep")
     parser.add_argument("--speed", type=float, default=0.5, help="route speed, m/s")
     parser.add_argument("--seed", type=int, default=0, help="world and sensor-noise seed")
+    parser.add_argument("--conditions", choices=("ideal", "field", "harsh"), default="ideal",
+                        help="twin field conditions: ground, slip, robot imperfections, light "
+                             "(docs/sim.md; default ideal)")
     parser.add_argument("--camera", choices=("off", "vga", "hd720"), default="off",
                         help="render the stereo pair and run VO + fusion (default off)")
     parser.add_argument("--camera-rate", type=float, default=10.0, help="stereo rate, Hz")
@@ -59,6 +62,7 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
     o: dict[str, Any] = {
         "twin.world": world,
         "twin.seed": args.seed,
+        "twin.conditions": args.conditions,
         "twin.camera": args.camera,
         "twin.camera_rate_hz": args.camera_rate,
         "twin.real_time_factor": args.rtf,
@@ -175,6 +179,7 @@ def run(args: argparse.Namespace) -> int:
     result.update(extra)
     result["route"] = args.route
     result["world"] = world
+    result["conditions"] = {"preset": args.conditions, "seed": args.seed}
     if args.report and not args.no_report:
         from mario_tools.drive_report import write_drive_report
 
@@ -200,7 +205,8 @@ def _default_timeout(args: argparse.Namespace) -> float:
 
 
 def _human(result: dict[str, Any]) -> str:
-    lines = [f"MARIO drove {result['route']} in the {result['world']} world: "
+    lines = [f"MARIO drove {result['route']} in the {result['world']} world "
+             f"({result.get('conditions', {}).get('preset', 'ideal')} conditions): "
              f"{result['distance_m']:.1f} m in {result['duration_s']:.1f} s sim "
              f"(real-time factor {result.get('sim_rtf') or math.nan:.1f})"]
     for key, label in (("wheel_odom", "wheel odometry"), ("vo", "stereo VO"),

@@ -2,7 +2,9 @@
 /**:
   ros__parameters:
     world: orchard          # flat | orchard
-    seed: 0
+    seed: 0                 # world, terrain, robot imperfections and sensor noise
+    conditions: ideal       # ideal | field | harsh (docs/sim.md); any field of the preset
+                            # can be set here by name, e.g. rut_depth_m: 0.05
     rows: 4                 # orchard: tree rows along +x, row_spacing_m apart
     row_length_m: 78.0
     row_spacing_m: 3.0
