@@ -225,6 +225,51 @@ class MarioPhysics:
             images.append(self._renderer.render().copy())
         return images[0], images[1]
 
+    def render_stereo_depth(self) -> tuple[tuple[NDArray[np.uint8], NDArray[np.uint8]],
+                                           tuple[NDArray[np.float32], NDArray[np.float32]]]:
+        """Left and right images (H, W, 3) uint8 with their metric depth (H, W) m along the
+        optical axis, read from the same render (one pass per camera, as render_stereo)."""
+        if self.camera is None:
+            msg = "this twin was built without a camera (camera preset 'off')"
+            raise SimConfigError(msg)
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.camera.height_px,
+                                             self.camera.width_px)
+        r = self._renderer
+        h, w = self.camera.height_px, self.camera.width_px
+        extent = self.model.stat.extent
+        near = np.float32(self.model.vis.map.znear * extent)
+        far = np.float32(self.model.vis.map.zfar * extent)
+        # mujoco.Renderer's reverse-Z depth conversion (its depth mode renders a second time)
+        c_coef = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
+        d_coef = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
+        images, depths = [], []
+        for side in ("left_camera", "right_camera"):
+            r.update_scene(self.data, camera=side)
+            if r._gl_context:
+                r._gl_context.make_current()
+            rgb = np.empty((h, w, 3), dtype=np.uint8)
+            depth = np.empty((h, w), dtype=np.float32)
+            mujoco.mjr_render(r._rect, r._scene, r._mjr_context)
+            mujoco.mjr_readPixels(rgb, depth, r._rect, r._mjr_context)
+            images.append(np.flipud(rgb).copy())
+            depths.append(np.flipud(d_coef / (depth.astype(np.float64) + c_coef))
+                          .astype(np.float32))
+        return (images[0], images[1]), (depths[0], depths[1])
+
+    def camera_twist_optical(self, side: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Linear (3,) m/s and angular (3,) rad/s velocity of the ``left``/``right`` camera in
+        its optical frame (z forward, x right, y down)."""
+        res = np.zeros(6)
+        cam = self.model.camera(f"{side}_camera").id
+        mujoco.mj_objectVelocity(self.model, self.data, mujoco.mjtObj.mjOBJ_CAMERA, cam, res, 1)
+        flip = np.array([1.0, -1.0, -1.0])  # MuJoCo camera: x right, y up, looking along −z
+        return res[3:] * flip, res[:3] * flip
+
+    def set_sun_castshadow(self, on: bool) -> None:
+        """Let the sun light cast MuJoCo shadow maps (off in the twin's presets: cost)."""
+        self.model.light_castshadow[self.model.light("sun").id] = int(on)
+
     def camera_pose_world(self, side: str) -> NDArray[np.float64]:
         """(4, 4) world pose of the ``left``/``right`` optical frame (z fwd, x right, y down)."""
         cam = self.model.camera(f"{side}_camera").id

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from mario_description import robot as description
 from mario_description.worlds import OrchardParams, World, flat_field, orchard, with_terrain
+from mario_sim import camera_effects as fx
 from mario_sim import conditions as cnd
 from mario_sim import sensor_models as sm
 from mario_sim.camera_model import StereoCameraModel, preset
@@ -204,6 +205,9 @@ class Twin:
             self.conditions.magnetic_radius_m, np.random.default_rng([params.seed, 0x3A6]))
         self._rate_from_counts = self.conditions.encoder_rate_from_counts > 0
         self._last_wheel: tuple[float, NDArray[np.float64]] | None = None
+        self._effects = self.camera is not None and self.conditions.camera_effects
+        if self._effects:
+            self._init_camera_effects()
         self.imu = sm.ImuModel(params.imu_noise(), np.random.default_rng(params.seed + 1))
         self.datum = sm.GeodeticDatum(params.datum_latitude_deg, params.datum_longitude_deg,
                                       params.datum_altitude_m)
@@ -297,7 +301,67 @@ class Twin:
             self._last_wheel = (t, wheel)
         return JointSample(steer, p.steer_rates_rad_s(), wheel, rate)
 
+    def _init_camera_effects(self) -> None:
+        c, cam = self.conditions, self.camera
+        assert cam is not None
+        rng = np.random.default_rng([self.params.seed, 0xCA3E])
+        self._shade: fx.ShadeMap | None = None
+        if c.sun_shadows > 0 and self.world.trees:
+            (cx, cy), (hx, hy) = self.world.ground_center_m, self.world.ground_half_m
+            self._shade = fx.ShadeMap.from_trees(self.world.trees,
+                                                 (cx - hx, cx + hx, cy - hy, cy + hy), rng)
+        self._light_phase = float(rng.uniform(0, 2 * np.pi))
+        self._exposure = fx.AutoExposure(c.auto_exposure_tau_s)
+        self._rays = fx.pixel_rays(cam.width_px, cam.height_px, cam.f_px, cam.cu_px, cam.cv_px)
+        self._far_m = 0.9 * self.physics.model.vis.map.zfar * self.physics.model.stat.extent
+        #: last frame's effect figures (exposure gain, sun scale, blur streak px), for reports
+        self.camera_state: dict[str, float] = {}
+
+    def _stereo_with_effects(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        """Shade, light along the route, lagging auto-exposure, motion blur and noise."""
+        c, cam = self.conditions, self.camera
+        assert cam is not None
+        images, depths = self.physics.render_stereo_depth()
+        x, y = self._rays
+        raws, rads = [], []
+        pose_left = self.physics.camera_pose_world("left")
+        sun = fx.light_scale(pose_left[:2, 3], c.light_variation, c.light_variation_wavelength_m,
+                             self._light_phase)
+        for side, img, depth in zip(("left", "right"), images, depths, strict=True):
+            raw = (cv2.cvtColor(img, cv2.COLOR_RGB2GRAY) if self.params.image_encoding == "mono8"
+                   else img).astype(np.float32)
+            light = np.full(depth.shape, sun, dtype=np.float32)
+            if self._shade is not None:
+                pose = pose_left if side == "left" else self.physics.camera_pose_world(side)
+                pts = fx.world_points(depth, x, y, pose)
+                # below the canopies only: their own undersides are dark from MuJoCo's shading
+                light *= 1 - self._shade.at(pts) * ((depth < self._far_m) & (pts[..., 2] < 0.8))
+            gain_px = (1 - fx.SUN_SHARE) + fx.SUN_SHARE * light
+            rads.append(raw * (gain_px if raw.ndim == 2 else gain_px[..., None]))
+            raws.append(raw)
+        # one exposure for the pair (the ZED exposes both sensors alike)
+        wanted = float(raws[0].mean()) / max(float(rads[0].mean()), 1e-3)
+        gain = self._exposure.update(wanted, 1.0 / self.params.camera_rate_hz)
+        out = []
+        streak = 0.0
+        for side, rad, depth in zip(("left", "right"), rads, depths, strict=True):
+            img = rad * gain
+            if c.exposure_time_s > 0:
+                v_cam, w_cam = self.physics.camera_twist_optical(side)
+                du, dv = fx.image_flow_px_s(depth, x, y, cam.f_px, v_cam, w_cam)
+                du, dv = du * c.exposure_time_s, dv * c.exposure_time_s
+                streak = max(streak, float(np.percentile(np.hypot(du, dv), 95)))
+                img = (fx.motion_blur(img, du, dv) if img.ndim == 2 else np.stack(
+                    [fx.motion_blur(img[..., k], du, dv) for k in range(3)], -1))
+            sigma = fx.noise_sigma(rad, gain, self.params.image_noise_std, c.dark_noise_std)
+            img = img + sigma * self._image_rng.standard_normal(img.shape, np.float32)
+            out.append(np.clip(img, 0, 255).astype(np.uint8))
+        self.camera_state = {"exposure_gain": gain, "sun_scale": sun, "blur_px_p95": streak}
+        return out[0], out[1]
+
     def _stereo_pair(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        if self._effects:
+            return self._stereo_with_effects()
         left, right = self.physics.render_stereo()
         images = []
         for img in (left, right):

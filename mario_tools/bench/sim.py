@@ -5,6 +5,9 @@
 controller and a route follower run against it over DDS: sim seconds per wall second.
 ``rtf_graph_lockstep``: the same graph with the twin in lockstep with the controllers, as
 ``mario drive`` runs it (every command stream answered before sim time moves on).
+Each figure is measured for every ``--conditions`` preset (default ideal and field) in one
+run, with ``field_over_ideal`` ratios; ``physics_step_us`` gives the physics step cost per
+preset measured interleaved (the same load on both).
 """
 
 from __future__ import annotations
@@ -28,14 +31,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--wall-seconds", type=float, default=15.0,
                         help="wall time per graph figure")
     parser.add_argument("--skip-graph", action="store_true", help="physics only")
+    parser.add_argument("--conditions", default="ideal,field",
+                        help="comma-separated twin conditions presets to compare")
+    parser.add_argument("--repeats", type=int, default=2,
+                        help="graph figures: alternate the presets this many times (median)")
     parser.add_argument("--json", action="store_true")
 
 
-def physics_rtf(world: str, sim_s: float) -> float:
+def physics_rtf(world: str, sim_s: float, conditions: str = "ideal") -> float:
     """Sim seconds per wall second of :class:`mario_sim.twin.Twin` with a driving command."""
     from mario_sim.twin import Twin, TwinParams
 
-    twin = Twin(TwinParams(world=world))
+    twin = Twin(TwinParams(world=world, conditions=conditions))
     n = int(sim_s / twin.tick_s)
     t0 = time.perf_counter()
     for k in range(n):
@@ -44,7 +51,39 @@ def physics_rtf(world: str, sim_s: float) -> float:
     return sim_s / (time.perf_counter() - t0)
 
 
-def graph_rtf(world: str, wall_s: float, lockstep: bool) -> float:
+def physics_interleaved(world: str, presets: list[str], sim_s: float,
+                        chunk_s: float = 0.5) -> tuple[dict[str, float], dict[str, float]]:
+    """Physics-only figures per preset, measured in interleaved chunks so that every preset
+    sees the same machine load: (rtf of the Twin ticking, best physics step cost in µs).
+
+    The step cost is what the height field and friction map add to ``mj_step``; the rtf also
+    counts the sensor models and the tick's bookkeeping.
+    """
+    from mario_sim.twin import Twin, TwinParams
+
+    twins = {c: Twin(TwinParams(world=world, conditions=c)) for c in presets}
+    wall = dict.fromkeys(presets, 0.0)
+    best_step = dict.fromkeys(presets, float("inf"))
+    k = 0
+    n_chunk = max(1, int(chunk_s / 0.01))
+    for _ in range(max(1, int(sim_s / chunk_s))):
+        for c, twin in twins.items():
+            t0 = time.perf_counter()
+            for j in range(n_chunk):
+                twin.command(np.full(4, 0.2 * np.sin(0.01 * (k + j))), np.full(4, 6.0))
+                twin.tick()
+            wall[c] += time.perf_counter() - t0
+            t0 = time.perf_counter()
+            twin.physics.step(5)
+            best_step[c] = min(best_step[c], (time.perf_counter() - t0) / 5 * 1e6)
+        k += n_chunk
+    for twin in twins.values():
+        twin.close()
+    sim = max(1, int(sim_s / chunk_s)) * n_chunk * 0.01
+    return {c: sim / w for c, w in wall.items()}, best_step
+
+
+def graph_rtf(world: str, wall_s: float, lockstep: bool, conditions: str = "ideal") -> float:
     """Sim seconds per wall second of the twin node driving a long route in the graph."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
@@ -54,6 +93,7 @@ def graph_rtf(world: str, wall_s: float, lockstep: bool) -> float:
     from mario_tools.ros_env import apply_to_current_process
 
     overrides: dict[str, Any] = {"twin.world": world, "twin.lockstep": lockstep,
+                                 "twin.conditions": conditions,
                                  "twin.wait_for_commands_s": 30.0,
                                  "route.route": "rectangle:25x15", "route.speed_m_s": 0.5}
     spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=["route"])
@@ -91,14 +131,36 @@ def graph_rtf(world: str, wall_s: float, lockstep: bool) -> float:
 
 def run(args: argparse.Namespace) -> int:
     """Measure and print."""
-    progress(f"bench sim: physics only, {args.sim_seconds:g} s of sim in the {args.world} world")
-    result: dict[str, Any] = {"world": args.world,
-                              "rtf_physics": physics_rtf(args.world, args.sim_seconds)}
+    presets = [c.strip() for c in args.conditions.split(",") if c.strip()]
+    from mario_sim.conditions import PRESETS
+
+    bad = [c for c in presets if c not in PRESETS]
+    if bad or not presets:
+        msg = f"bench sim: unknown conditions {bad}; choose from {list(PRESETS)}"
+        raise SystemExit(msg)
+    result: dict[str, Any] = {"world": args.world, "conditions": presets}
+    progress(f"bench sim: physics only, {args.sim_seconds:g} s of sim per preset {presets} "
+             f"in the {args.world} world, interleaved")
+    rtf, step_us = physics_interleaved(args.world, presets, args.sim_seconds)
+    result["physics_step_us"] = step_us
+    figures: dict[str, dict[str, float]] = {c: {"rtf_physics": rtf[c]} for c in presets}
     if not args.skip_graph:
-        progress(f"bench sim: graph (twin + base + route), twin free-running, "
-                 f"{args.wall_seconds:g} s")
-        result["rtf_graph"] = graph_rtf(args.world, args.wall_seconds, lockstep=False)
-        progress(f"bench sim: graph in lockstep, {args.wall_seconds:g} s")
-        result["rtf_graph_lockstep"] = graph_rtf(args.world, args.wall_seconds, lockstep=True)
+        runs: dict[str, dict[str, list[float]]] = {c: {"rtf_graph": [], "rtf_graph_lockstep": []}
+                                                   for c in presets}
+        for k in range(max(1, args.repeats)):  # alternate: the load drifts over minutes
+            for c in presets:
+                for key, lockstep in (("rtf_graph", False), ("rtf_graph_lockstep", True)):
+                    progress(f"bench sim [{c}, {k + 1}/{args.repeats}]: graph (twin + base + "
+                             f"route){' in lockstep' if lockstep else ''}, "
+                             f"{args.wall_seconds:g} s")
+                    runs[c][key].append(graph_rtf(args.world, args.wall_seconds, lockstep, c))
+        for c in presets:
+            figures[c].update({key: float(np.nanmedian(v)) for key, v in runs[c].items()})
+    first = figures[presets[0]]
+    result.update(first)  # the first preset's figures under the old names
+    result["by_conditions"] = figures
+    if "ideal" in figures and "field" in figures:
+        result["field_over_ideal"] = {k: figures["field"][k] / figures["ideal"][k]
+                                      for k in figures["ideal"] if figures["ideal"][k] > 0}
     emit(result, args.json)
     return 0

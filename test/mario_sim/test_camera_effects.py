@@ -1,0 +1,121 @@
+"""Camera effects: image motion from the pinhole geometry, blur that grows with speed,
+canopy shade where the sun is blocked, lagging auto-exposure, noise that grows in the dark."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+
+from mario_description.worlds import Tree, make_world
+from mario_sim import camera_effects as fx
+from mario_sim.camera_model import preset
+from mario_sim.physics import MarioPhysics
+from mario_sim.twin import Twin, TwinParams
+
+CAM = preset("vga")
+
+
+def _project(p_cam: np.ndarray) -> np.ndarray:
+    return np.array([CAM.f_px * p_cam[0] / p_cam[2] + CAM.cu_px,
+                     CAM.f_px * p_cam[1] / p_cam[2] + CAM.cv_px])
+
+
+def test_image_flow_is_the_motion_of_projected_static_points():
+    rng = np.random.default_rng(0)
+    v, w = np.array([0.1, -0.05, 0.5]), np.array([0.05, 0.3, -0.2])
+    dt = 1e-5
+    for _ in range(20):
+        p = np.array([rng.uniform(-2, 2), rng.uniform(-1, 1), rng.uniform(1, 10)])
+        # a camera moving with (v, ω) sees a static point move by −v − ω × p
+        p2 = p + dt * (-v - np.cross(w, p))
+        expected = (_project(p2) - _project(p)) / dt
+        x = np.array([[p[0] / p[2]]], dtype=np.float32)
+        y = np.array([[p[1] / p[2]]], dtype=np.float32)
+        du, dv = fx.image_flow_px_s(np.array([[p[2]]], dtype=np.float32), x, y, CAM.f_px, v, w)
+        np.testing.assert_allclose([du[0, 0], dv[0, 0]], expected, rtol=1e-3, atol=1e-2)
+
+
+@pytest.fixture(scope="module")
+def frame():
+    p = MarioPhysics(make_world("flat"), CAM)
+    p.command(np.zeros(4), np.zeros(4))
+    p.step(100)
+    (left, _), (depth, _) = p.render_stereo_depth()
+    p.close()
+    return left.mean(axis=2).astype(np.float32), depth
+
+
+def test_depth_read_with_the_image_is_the_pinhole_ground_distance(frame):
+    _, depth = frame
+    # the flat ground seen down the centre column: Z = f·h / (v − c_v) for a level camera at
+    # height h, so Z·(v − c_v)/f is the same h on every row
+    rows = np.array([300, 330, 360])
+    z = depth[rows, int(CAM.cu_px)]
+    height = z * (rows - CAM.cv_px) / CAM.f_px
+    assert np.ptp(height) < 0.02 * height.mean()
+    assert 0.3 < height.mean() < 1.0
+
+
+def test_motion_blur_grows_with_speed(frame):
+    img, depth = frame
+    x, y = fx.pixel_rays(CAM.width_px, CAM.height_px, CAM.f_px, CAM.cu_px, CAM.cv_px)
+    exposure_s = 0.008
+    sharp, streak = [], []
+    for speed in (0.0, 0.5, 1.0, 2.0):
+        du, dv = fx.image_flow_px_s(depth, x, y, CAM.f_px, np.array([0.0, 0.0, speed]),
+                                    np.array([0.0, 0.4 * speed, 0.0]))
+        du, dv = du * exposure_s, dv * exposure_s
+        streak.append(float(np.percentile(np.hypot(du, dv), 95)))
+        sharp.append(fx.sharpness(fx.motion_blur(img, du, dv)))
+    assert sharp[0] == pytest.approx(fx.sharpness(img))  # no motion: no blur
+    assert all(a > b for a, b in itertools.pairwise(sharp))
+    assert streak[2] == pytest.approx(2 * streak[1], rel=1e-3)  # streak ∝ speed
+    assert sharp[-1] < 0.8 * sharp[0]
+
+
+def test_shade_falls_where_the_sun_is_blocked_by_a_canopy():
+    tree = Tree(5.0, 5.0, 0.08, 1.2, 0.8)
+    shade = fx.ShadeMap.from_trees((tree,), (0.0, 12.0, 0.0, 12.0),
+                                   np.random.default_rng(0), leaf_gaps=0.0)
+    centre = np.array([5.0, 5.0, 1.2 + 0.56])
+    under = centre - centre[2] / fx.SUN_DIR[2] * fx.SUN_DIR  # down the sunlight to z = 0
+    assert under[2] == pytest.approx(0.0)
+    assert shade.at(under[None, None, :].astype(np.float32))[0, 0] > 0.9
+    # three metres beside the tree, in open sun
+    sunny = np.array([[[5.0 + 3.0, 5.0, 0.0]]], dtype=np.float32)
+    assert shade.at(sunny)[0, 0] < 0.05
+
+
+def test_auto_exposure_lags_a_brightness_step_by_its_time_constant():
+    ae = fx.AutoExposure(tau_s=0.5)
+    assert ae.update(1.0, 0.1) == 1.0  # starts settled
+    gains = [ae.update(2.0, 0.1) for _ in range(5)]  # 0.5 s after the step
+    assert gains[-1] == pytest.approx(1.0 + (1 - math.exp(-1)), rel=1e-6)
+    assert all(a < b for a, b in itertools.pairwise(gains))
+
+
+def test_noise_grows_in_the_dark_and_with_the_exposure_gain():
+    lit, dark = fx.noise_sigma(np.float32(200), 1.0, 2.0, 6.0), fx.noise_sigma(
+        np.float32(20), 1.0, 2.0, 6.0)
+    assert dark > lit > 2.0
+    assert fx.noise_sigma(np.float32(20), 2.0, 2.0, 6.0) == pytest.approx(2 * dark)
+
+
+@pytest.mark.slow
+def test_field_camera_frames_differ_from_ideal_only_by_the_effects():
+    frames = {}
+    for c in ("ideal", "field"):
+        twin = Twin(TwinParams(world="orchard", conditions=c, camera="vga", row_length_m=20.0,
+                               image_noise_std=0.0,
+                               condition_overrides={"dark_noise_std": 0.0} if c == "field"
+                               else {}))
+        while (out := twin.tick()).stereo is None:
+            twin.command(np.zeros(4), np.zeros(4))
+        frames[c] = out.stereo[0].astype(float)
+        twin.close()
+    # same scene, similar brightness (auto-exposure settled), but shaded patches differ
+    assert abs(frames["field"].mean() - frames["ideal"].mean()) < 25
+    assert np.mean(np.abs(frames["field"] - frames["ideal"])) > 1.0
