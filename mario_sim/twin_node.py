@@ -53,6 +53,9 @@ class TwinNode(Node):
         self.declare_parameter("lockstep", False)
         self.declare_parameter("lockstep_topics", ["/joint_commands:0.04"])
         self.declare_parameter("lockstep_max_wait_s", 2.0)
+        # one stereo pair written as a PNG (left | right) once sim time passes save_frame_at_s
+        self.declare_parameter("save_frame_path", "")
+        self.declare_parameter("save_frame_at_s", 5.0)
         values = {n: self.get_parameter(n).value for n in (*names, *CONDITION_FIELDS)}
         self.params = TwinParams.from_mapping(values)
         self.wait_for_commands_s = float(self.get_parameter("wait_for_commands_s").value)
@@ -61,6 +64,8 @@ class TwinNode(Node):
         self.lockstep_leads = parse_lockstep_topics(
             list(self.get_parameter("lockstep_topics").value))
         self.lockstep_max_wait_s = float(self.get_parameter("lockstep_max_wait_s").value)
+        self.save_frame_path = str(self.get_parameter("save_frame_path").value)
+        self.save_frame_at_s = float(self.get_parameter("save_frame_at_s").value)
         #: sim time each lockstep topic was last heard; None = not yet / lapsed
         self.last_heard_s: dict[str, float | None] = dict.fromkeys(
             self.lockstep_leads)
@@ -147,8 +152,25 @@ class TwinNode(Node):
                 self._pub_info[side].publish(conv.camera_info_msg(
                     self.twin.camera, t, frame, right=side == "right"))
                 self._pub_img[side].publish(conv.image_to_msg(image, t, frame))
+            if self.save_frame_path and t >= self.save_frame_at_s:
+                self._save_frame(out.stereo)
         for note in out.notes:
             self.get_logger().warning(note)
+
+
+    def _save_frame(self, stereo) -> None:
+        """Write the pair side by side (what VO saw), once."""
+        import cv2
+        import numpy as np
+
+        path, self.save_frame_path = self.save_frame_path, ""
+        pair = np.hstack(stereo)
+        if pair.ndim == 3:
+            pair = cv2.cvtColor(pair, cv2.COLOR_RGB2BGR)
+        if cv2.imwrite(path, pair):
+            self.get_logger().info(f"stereo frame at t={self.twin.time_s:.1f} s saved to {path}")
+        else:
+            self.get_logger().warning(f"could not write the stereo frame to {path}")
 
 
 def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None:

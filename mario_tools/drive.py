@@ -84,6 +84,10 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
                                      f"/vo/odom:{2.5 / args.camera_rate:.3f}"]
     if world == "orchard":
         o.update(_orchard_for(args.route))
+    if args.camera != "off" and args.report and not args.no_report:  # what VO saw, one pair
+        Path(args.report).mkdir(parents=True, exist_ok=True)
+        o["twin.save_frame_path"] = str(Path(args.report).resolve()
+                                        / f"stereo_{args.conditions}.png")
     return o
 
 
@@ -184,6 +188,11 @@ def run(args: argparse.Namespace) -> int:
         from mario_tools.drive_report import write_drive_report
 
         paths = write_drive_report(Path(args.report), record, result, monitor)
+        from mario_tools.drive_metrics import drive_window
+        from mario_tools.plots.terrain import write_drive_terrain
+
+        paths += write_drive_terrain(Path(args.report), overrides,
+                                     drive_window(record).xyz[:, :2])
         progress(f"mario drive: report in {args.report} ({len(paths)} files)")
     emit(result, args.json, _human)
     if not args.log_dir and code == 0:

@@ -33,6 +33,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--skip-graph", action="store_true", help="physics only")
     parser.add_argument("--conditions", default="ideal,field",
                         help="comma-separated twin conditions presets to compare")
+    parser.add_argument("--camera", choices=("off", "vga", "hd720"), default="off",
+                        help="also time one stereo pair (render + camera effects) per preset")
+    parser.add_argument("--frames", type=int, default=12, help="stereo pairs timed per preset")
     parser.add_argument("--repeats", type=int, default=2,
                         help="graph figures: alternate the presets this many times (median)")
     parser.add_argument("--json", action="store_true")
@@ -81,6 +84,32 @@ def physics_interleaved(world: str, presets: list[str], sim_s: float,
         twin.close()
     sim = max(1, int(sim_s / chunk_s)) * n_chunk * 0.01
     return {c: sim / w for c, w in wall.items()}, best_step
+
+
+def stereo_pair_ms(world: str, presets: list[str], camera: str,
+                   frames: int) -> dict[str, dict[str, float]]:
+    """Wall ms per stereo pair as the twin makes it (render, and in field conditions the
+    depth read-back, shade, exposure, blur and noise), presets interleaved frame by frame:
+    median and best."""
+    from mario_sim.twin import Twin, TwinParams
+
+    twins = {c: Twin(TwinParams(world=world, conditions=c, camera=camera)) for c in presets}
+    times: dict[str, list[float]] = {c: [] for c in presets}
+    for twin in twins.values():  # settle and drive off, so blur and shade have work to do
+        twin.command(np.full(4, 0.1), np.full(4, 6.0))
+        for _ in range(100):
+            twin.physics.step(5)
+        twin._stereo_pair()
+    for _ in range(frames):
+        for c, twin in twins.items():
+            twin.physics.step(20)
+            t0 = time.perf_counter()
+            twin._stereo_pair()
+            times[c].append((time.perf_counter() - t0) * 1e3)
+    for twin in twins.values():
+        twin.close()
+    return {c: {"median": float(np.median(v)), "best": float(np.min(v))}
+            for c, v in times.items()}
 
 
 def graph_rtf(world: str, wall_s: float, lockstep: bool, conditions: str = "ideal") -> float:
@@ -144,6 +173,12 @@ def run(args: argparse.Namespace) -> int:
     rtf, step_us = physics_interleaved(args.world, presets, args.sim_seconds)
     result["physics_step_us"] = step_us
     figures: dict[str, dict[str, float]] = {c: {"rtf_physics": rtf[c]} for c in presets}
+    if args.camera != "off":
+        progress(f"bench sim: {args.frames} {args.camera} stereo pairs per preset, interleaved")
+        pair = stereo_pair_ms(args.world, presets, args.camera, args.frames)
+        result["stereo_pair_ms"] = pair
+        for c in presets:
+            figures[c]["stereo_pair_ms"] = pair[c]["median"]
     if not args.skip_graph:
         runs: dict[str, dict[str, list[float]]] = {c: {"rtf_graph": [], "rtf_graph_lockstep": []}
                                                    for c in presets}
@@ -157,10 +192,11 @@ def run(args: argparse.Namespace) -> int:
         for c in presets:
             figures[c].update({key: float(np.nanmedian(v)) for key, v in runs[c].items()})
     first = figures[presets[0]]
-    result.update(first)  # the first preset's figures under the old names
+    result.update({k: v for k, v in first.items() if k.startswith("rtf_")})  # old names
     result["by_conditions"] = figures
     if "ideal" in figures and "field" in figures:
         result["field_over_ideal"] = {k: figures["field"][k] / figures["ideal"][k]
-                                      for k in figures["ideal"] if figures["ideal"][k] > 0}
+                                      for k in figures["ideal"]
+                                      if figures["ideal"][k] > 0 and k in figures["field"]}
     emit(result, args.json)
     return 0

@@ -188,3 +188,37 @@ def test_imperfect_robot_reports_servo_not_wheel_angles():
     np.testing.assert_allclose(p.servo_angles_rad(), 0.2, atol=math.radians(0.3))
     np.testing.assert_allclose(p.steer_angles_rad(), 0.2 + imp.steer_zero_offset_rad,
                                atol=math.radians(0.3))
+
+
+def test_rough_ground_shakes_the_imu_through_the_chassis():
+    spread = {}
+    for name in ("ideal", "field"):
+        world = make_world("orchard", 3, cnd.resolve(name).terrain(), row_length_m=20.0)
+        p = MarioPhysics(world)
+        p.command(np.zeros(4), np.zeros(4))
+        p.step(250)
+        p.command(np.zeros(4), np.full(4, 0.5 / R))
+        p.step(250)
+        az = []
+        for _ in range(200):  # 2 s at 0.5 m/s, sampled at 100 Hz
+            p.step(5)
+            az.append(p.imu_accel_m_s2()[2])
+        spread[name] = float(np.std(az))
+    assert spread["field"] > 5 * spread["ideal"]
+    assert spread["field"] > 0.1  # m/s², vibration a real IMU would feel
+
+
+def test_ahrs_heading_wanders_near_the_steel_posts_of_the_rows():
+    twin = Twin(TwinParams(world="orchard", conditions="field", row_length_m=40.0))
+    mag = twin.magnetic
+    assert mag is not None and len(mag.posts_xy_m) > 4
+    # along the alley centre, 1.5 m from the rows: at most (1/1.5)³ of 3 deg per post
+    # (0.9 deg), less where the two facing posts' errors have opposite signs
+    errs = np.degrees([mag.heading_error_rad(np.array([x, 0.0])) for x in np.arange(0, 40, 0.1)])
+    assert 0.05 < np.abs(errs).max() < 2 * 0.9
+    assert np.ptp(errs) > 0.05  # it wanders as the robot passes the posts
+    # right next to a post it reaches the documented magnitude
+    post = mag.posts_xy_m[0]
+    near = abs(math.degrees(mag.heading_error_rad(post + np.array([0.0, 1.0]))))
+    assert 1.0 < near < 2 * cnd.resolve("field").magnetic_heading_error_deg
+    twin.close()
