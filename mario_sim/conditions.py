@@ -59,6 +59,7 @@ class Conditions:
     servo_zero_offset_max_deg: float = 0.0    # each steering zero off by U(±max)
     servo_backlash_deg: float = 0.0           # play between servo horn and wheel
     motor_lag_s: float = 0.0                  # first-order lag of each wheel's speed loop
+    command_delay_s: float = 0.0              # serial latency: commands act this much later
     encoder_rate_from_counts: float = 0.0     # 1: wheel rates are Δcounts/Δt, as the firmware
     # --- magnetic disturbance of the AHRS heading -------------------------------------------
     steel_post_spacing_m: float = 0.0         # orchard: steel trellis posts in the rows
@@ -111,7 +112,8 @@ PRESET_CHANGES: dict[str, dict[str, float]] = {
         "bump_rms_m": 0.012, "rut_depth_m": 0.03, "ridge_height_m": 0.05,
         "cross_slope_rad": 0.015, "wet_fraction": 0.25, "mud_fraction": 0.08,
         "wheel_radius_error_max_frac": 0.01, "servo_zero_offset_max_deg": 0.65,
-        "servo_backlash_deg": 0.325, "motor_lag_s": 0.04, "encoder_rate_from_counts": 1.0,
+        "servo_backlash_deg": 0.325, "motor_lag_s": 0.04, "command_delay_s": 0.15,
+        "encoder_rate_from_counts": 1.0,
         "steel_post_spacing_m": 10.0, "magnetic_heading_error_deg": 3.0,
         "sun_shadows": 1.0, "light_variation": 0.3, "exposure_time_s": 0.008,
         "auto_exposure_tau_s": 0.5, "dark_noise_std": 4.0,
@@ -120,7 +122,8 @@ PRESET_CHANGES: dict[str, dict[str, float]] = {
         "bump_rms_m": 0.025, "rut_depth_m": 0.06, "ridge_height_m": 0.08,
         "cross_slope_rad": 0.03, "wet_fraction": 0.35, "mud_fraction": 0.20,
         "wheel_radius_error_max_frac": 0.015, "servo_zero_offset_max_deg": 1.3,
-        "servo_backlash_deg": 0.65, "motor_lag_s": 0.08, "encoder_rate_from_counts": 1.0,
+        "servo_backlash_deg": 0.65, "motor_lag_s": 0.08, "command_delay_s": 0.2,
+        "encoder_rate_from_counts": 1.0,
         "steel_post_spacing_m": 6.0, "magnetic_heading_error_deg": 6.0,
         "sun_shadows": 1.0, "light_variation": 0.5, "exposure_time_s": 0.016,
         "auto_exposure_tau_s": 1.0, "dark_noise_std": 8.0,

@@ -9,6 +9,7 @@ benchmarks and tests drive exactly the same twin.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field, fields
 
 import cv2
@@ -203,6 +204,8 @@ class Twin:
         self.magnetic = sm.MagneticDisturbance.from_posts(
             self.world.posts, math.radians(self.conditions.magnetic_heading_error_deg),
             self.conditions.magnetic_radius_m, np.random.default_rng([params.seed, 0x3A6]))
+        #: commands in flight to the servos and motor controllers: (act at s, steer, wheel)
+        self._in_flight: deque[tuple[float, NDArray[np.float64], NDArray[np.float64]]] = deque()
         self._rate_from_counts = self.conditions.encoder_rate_from_counts > 0
         self._last_wheel: tuple[float, NDArray[np.float64]] | None = None
         self._effects = self.camera is not None and self.conditions.camera_effects
@@ -234,16 +237,27 @@ class Twin:
         return self.physics.time_s
 
     def command(self, steer_rad: NDArray[np.float64], wheel_rad_s: NDArray[np.float64]) -> None:
-        """Apply a /joint_commands sample (non-finite entries are held safe by the physics)."""
-        self.physics.command(steer_rad, wheel_rad_s)
+        """Apply a /joint_commands sample (non-finite entries are held safe by the physics).
+
+        With a ``command_delay_s`` (the serial links' latency) it acts that much later."""
+        delay = self.conditions.command_delay_s
+        if delay > 0:
+            self._in_flight.append((self.time_s + delay, np.array(steer_rad, dtype=np.float64),
+                                    np.array(wheel_rad_s, dtype=np.float64)))
+        else:
+            self.physics.command(steer_rad, wheel_rad_s)
         self._last_command_s = self.time_s
         self._stopped_by_watchdog = False
 
     def tick(self) -> TickOutput:
         """Advance one tick and return what fell due."""
         out = TickOutput(time_s=0.0)
+        while self._in_flight and self._in_flight[0][0] <= self.time_s + 1e-9:
+            _, steer, wheel = self._in_flight.popleft()
+            self.physics.command(steer, wheel)
         if (not self._stopped_by_watchdog
                 and self.time_s - self._last_command_s > self.params.command_timeout_s):
+            self._in_flight.clear()
             self.physics.command(self.physics.steer_angles_rad(), np.zeros(4))
             self._stopped_by_watchdog = True
             if math.isfinite(self._last_command_s):

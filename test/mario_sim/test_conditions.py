@@ -222,3 +222,19 @@ def test_ahrs_heading_wanders_near_the_steel_posts_of_the_rows():
     near = abs(math.degrees(mag.heading_error_rad(post + np.array([0.0, 1.0]))))
     assert 1.0 < near < 2 * cnd.resolve("field").magnetic_heading_error_deg
     twin.close()
+
+
+def test_commands_reach_the_motors_after_the_serial_latency():
+    delay = cnd.resolve("field").command_delay_s
+    twin = Twin(TwinParams(world="flat", conditions="field"))
+    for _ in range(100):
+        twin.tick()
+    t0 = twin.time_s
+    twin.command(np.zeros(4), np.full(4, 6.0))
+    started = None
+    while twin.time_s < t0 + 2 * delay + 0.1:
+        twin.tick()
+        if started is None and np.abs(twin.physics.wheel_speeds_rad_s()).max() > 0.2:
+            started = twin.time_s - t0
+    assert started is not None and delay <= started < delay + 0.06
+    twin.close()
