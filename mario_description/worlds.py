@@ -264,7 +264,8 @@ class _Waves:
         """Heights on the grid ys × xs (rows along y), by separable complex exponentials."""
         out = np.zeros((len(ys), len(xs)))
         for a, kx, ky, ph in zip(self.amp_m, self.kx, self.ky, self.phase, strict=True):
-            out += a * np.real(np.outer(np.exp(1j * (ky * ys + ph)), np.exp(1j * kx * xs)))
+            if a != 0:  # (no bumps: nothing to sum)
+                out += a * np.real(np.outer(np.exp(1j * (ky * ys + ph)), np.exp(1j * kx * xs)))
         return out
 
 

@@ -85,8 +85,8 @@ def test_the_robot_pitches_and_rolls_on_rough_ground_from_contact(field_orchard)
 
 def test_same_seed_same_ground_friction_and_robot_other_seed_other():
     c = cnd.resolve("field")
-    a, b = (make_world("flat", 5, c.terrain()).terrain for _ in range(2))
-    other = make_world("flat", 6, c.terrain()).terrain
+    a, b = (make_world("orchard", 5, c.terrain(), row_length_m=20.0).terrain for _ in range(2))
+    other = make_world("orchard", 6, c.terrain(), row_length_m=20.0).terrain
     np.testing.assert_array_equal(a.heights_m, b.heights_m)
     np.testing.assert_array_equal(a.mu, b.mu)
     assert not np.allclose(a.heights_m, other.heights_m)
@@ -103,7 +103,7 @@ def test_same_seed_same_ground_friction_and_robot_other_seed_other():
 
 def test_friction_map_covers_the_preset_fractions_inside_documented_ranges():
     c = cnd.resolve("field")
-    t = make_world("orchard", 1, c.terrain()).terrain
+    t = make_world("orchard", 1, c.terrain(), row_length_m=40.0).terrain
     for label, frac, lo, hi in ((MUD, c.mud_fraction, c.mu_mud_min, c.mu_mud_max),
                                 (DRY_GRASS, 1 - c.mud_fraction - c.wet_fraction,
                                  c.mu_dry_min, c.mu_dry_max)):
