@@ -17,7 +17,7 @@ def test_short_orchard_drive_in_field_conditions_reports_preset_seed_and_what_vo
     proc = subprocess.run(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "orchard-loop:4x3",
          "--camera", "vga", "--camera-rate", "5", "--conditions", "field", "--seed", "3",
-         "--json", "--report", str(report)],
+         "--timeout", "1100", "--json", "--report", str(report)],
         capture_output=True, text=True, timeout=1200, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout)
