@@ -12,6 +12,8 @@ import sys
 import time
 from dataclasses import fields
 
+import cv2
+import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -157,12 +159,8 @@ class TwinNode(Node):
         for note in out.notes:
             self.get_logger().warning(note)
 
-
-    def _save_frame(self, stereo) -> None:
+    def _save_frame(self, stereo: tuple[np.ndarray, np.ndarray]) -> None:
         """Write the pair side by side (what VO saw), once."""
-        import cv2
-        import numpy as np
-
         path, self.save_frame_path = self.save_frame_path, ""
         pair = np.hstack(stereo)
         if pair.ndim == 3:
