@@ -11,7 +11,7 @@ _ROS = re.compile(r"^\s*(import|from)\s+(rclpy|\w+_msgs|builtin_interfaces|mujoc
 
 
 def test_pure_modules_import_no_ros() -> None:
-    shells = {"fusion_node.py", "ros_conversions.py"}
+    shells = {"fusion_node.py", "navsat_node.py", "ros_conversions.py"}
     offenders = {p.name: _ROS.findall(p.read_text()) for p in PACKAGE.glob("*.py")
                  if p.name not in shells and _ROS.search(p.read_text())}
     assert offenders == {}
