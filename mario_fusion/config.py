@@ -58,6 +58,10 @@ class SensorConfig:
     linear_acceleration_rejection_threshold: float = math.inf
     remove_gravitational_acceleration: bool = False
     nodelay: bool = False
+    #: *here*: largest position step (m) one absolute pose update may make (0/inf: no limit).
+    pose_max_step_m: float = math.inf
+    #: *here*: s of silence after which the node warns that the source is silent (0: never).
+    timeout_s: float = 0.0
 
     @property
     def mask_array(self) -> NDArray[np.bool_]:
@@ -320,6 +324,8 @@ def _sensor(kind: SensorKind, index: int, p: dict[str, Any], used: set[str],
         msg = f"{name}_queue_size must be >= 1, got {queue!r}"
         raise FusionConfigError(msg)
     get("pose_use_child_frame", False)
+    max_step = _float(f"{name}_pose_max_step", get("pose_max_step", math.inf), nonneg=True)
+    timeout = _float(f"{name}_timeout", get("timeout", 0.0), nonneg=True)
     return SensorConfig(
         name=name, kind=kind, topic=topic, mask=mask, differential=differential,
         relative=relative, queue_size=queue_size, pose_rejection_threshold=pose_thr,
@@ -328,6 +334,7 @@ def _sensor(kind: SensorKind, index: int, p: dict[str, Any], used: set[str],
             f"{name}_remove_gravitational_acceleration",
             get("remove_gravitational_acceleration", False)),
         nodelay=_bool(f"{name}_nodelay", get("nodelay", False)),
+        pose_max_step_m=max_step if max_step > 0 else math.inf, timeout_s=timeout,
     )
 
 

@@ -52,6 +52,8 @@ class Measurement:
     covariance: NDArray[np.float64]
     mask: NDArray[np.bool_]
     mahalanobis_threshold: float = math.inf
+    #: Largest x-y-z position step this update may make (m): beyond it R is scaled up.
+    max_step_m: float = math.inf
     #: Set by :func:`validated`: the measured indices and their checked covariance.
     indices: NDArray[np.intp] | None = field(default=None, compare=False, repr=False)
     checked_covariance: NDArray[np.float64] | None = field(default=None, compare=False,
@@ -211,6 +213,8 @@ class Ekf:
         if not d2 < m.mahalanobis_threshold * m.mahalanobis_threshold:  # NaN fails too
             return Correction(False, "mahalanobis", d2)
         K = PHt.dot(S_inv)
+        if m.max_step_m < math.inf:
+            K, R = _limit_step(PHt, PHt[idx], R, innovation, K, m.max_step_m)
         self.state += K.dot(innovation)
         IKH = _EYE.copy()
         IKH[:, idx] -= K
@@ -243,6 +247,34 @@ class Ekf:
         if dt >= 0.0:
             self.last_time_s = m.time_s
         return result
+
+
+def _limit_step(PHt: NDArray[np.float64], HPHt: NDArray[np.float64], R: NDArray[np.float64],
+                innovation: NDArray[np.float64], K: NDArray[np.float64], max_step_m: float
+                ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Gain and noise with R scaled by the smallest f ≥ 1 whose position step ≤ ``max_step_m``.
+
+    A fix that returns after a long outage then pulls the estimate over a few updates
+    instead of one jump; the gate already judged it with the fix's own R, and the scaled R
+    keeps the covariance update consistent (a less certain measurement, never a more
+    certain one).
+    """
+    def step(f: float) -> tuple[float, NDArray[np.float64]]:
+        k = PHt.dot(np.linalg.inv(HPHt + f * R))
+        return float(np.linalg.norm(k.dot(innovation)[0:3])), k
+
+    if float(np.linalg.norm(K.dot(innovation)[0:3])) <= max_step_m:
+        return K, R
+    lo, hi = 1.0, 2.0
+    while step(hi)[0] > max_step_m and hi < 1e12:
+        lo, hi = hi, hi * 4.0
+    for _ in range(40):
+        mid = math.sqrt(lo * hi)
+        if step(mid)[0] > max_step_m:
+            lo = mid
+        else:
+            hi = mid
+    return step(hi)[1], hi * R
 
 
 def validated(m: Measurement) -> Measurement:

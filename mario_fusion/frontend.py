@@ -206,11 +206,13 @@ class SensorFrontEnd:
 
     # ---- parts ------------------------------------------------------------------------
     def _finish(self, part: str, stamp_s: float, z: NDArray[np.float64],
-                cov: NDArray[np.float64], mask: NDArray[np.bool_], threshold: float) -> Measurement:
+                cov: NDArray[np.float64], mask: NDArray[np.bool_], threshold: float,
+                max_step_m: float = math.inf) -> Measurement:
         if self._force_2d:
             force_two_d(z, cov, mask)
         return Measurement(source=f"{self.sensor.name}_{part}", time_s=stamp_s, z=z,
-                           covariance=cov, mask=mask, mahalanobis_threshold=threshold)
+                           covariance=cov, mask=mask, mahalanobis_threshold=threshold,
+                           max_step_m=max_step_m)
 
     def _pose(self, stamp_s: float, frame: str, position: NDArray[np.float64],
               R_meas: NDArray[np.float64], cov6: NDArray[np.float64], mask15: NDArray[np.bool_],
@@ -277,7 +279,8 @@ class SensorFrontEnd:
         mask[3:6] = mask_rot
         full = np.zeros((STATE_SIZE, STATE_SIZE))
         full[0:6, 0:6] = cov_rot
-        return self._finish(part, stamp_s, z, full, mask, s.pose_rejection_threshold)
+        return self._finish(part, stamp_s, z, full, mask, s.pose_rejection_threshold,
+                            s.pose_max_step_m)
 
     def _twist(self, stamp_s: float, frame: str, linear: NDArray[np.float64],
                angular: NDArray[np.float64], cov6: NDArray[np.float64], mask15: NDArray[np.bool_],

@@ -1,0 +1,48 @@
+# WO + IMU + GPS: thesis Table 8.1 case (C) with the RTK-GPS of thesis 8.4 as an absolute source.
+# mario_fusion ekf_filter_node parameters (robot_localization names; see docs/fusion.md).
+/**:
+  ros__parameters:
+    use_sim_time: true
+    frequency: 30.0
+    sensor_timeout: 0.1
+    map_frame: map
+    odom_frame: odom
+    base_link_frame: base_link
+    world_frame: odom
+    publish_tf: false           # tf2 is not available here; the estimate is on the topic
+    print_diagnostics: true
+    smooth_lagged_data: true    # VO stamps lag (image stamp + processing): re-filter them
+    history_length: 1.0
+    # The IMU mount in the twin / on the robot: imu_link at (-0.16, -0.05, 0.51) from base_link,
+    # axes aligned (x y z roll pitch yaw; tf2 is not available, so the transform is a parameter).
+    static_transforms:
+      imu_link: [-0.16, -0.05, 0.51, 0.0, 0.0, 0.0]
+    two_d_mode: true
+    # WO positions are differenced (odom0_differential): T_prev⁻¹ T_k is the motion in the
+    # robot frame even when WO's own heading has drifted (the thesis: "the rotational estimation
+    # of WO has failed"), and the filter re-integrates it with the IMU's yaw. Fused as absolute
+    # x, y the WO drift would pass straight through and the IMU yaw could not correct it.
+    odom0: /wheel/odom
+    odom0_differential: true
+    odom0_config: [true, true, false,  false, false, false,
+                  false, false, false,  false, false, false,  false, false, false]
+    odom0_queue_size: 10
+    imu0: /imu/data
+    imu0_config: [false, false, false,  false, false, true,
+                  false, false, false,  false, false, false,  false, false, false]
+    imu0_queue_size: 10
+    imu0_remove_gravitational_acceleration: true
+    # GPS (thesis 8.4): navsat_transform's /odometry/gps, the robot origin's absolute x, y in
+    # this frame with the fix's own covariance (RTK: cm; float/single: metres). Not
+    # differential: GPS is the one source that does not drift. The Mahalanobis gate
+    # (standard deviations) refuses multipath and float jumps while the filter is sure of
+    # itself and relaxes as its covariance grows in an outage; odomN_pose_max_step (*here*)
+    # spreads the pull of a fix that returns after an outage over several updates, so the
+    # estimate does not jump under the controllers (docs/fusion.md, *GPS*).
+    odom1: /odometry/gps
+    odom1_config: [true, true, false,  false, false, false,
+                  false, false, false,  false, false, false,  false, false, false]
+    odom1_queue_size: 10
+    odom1_pose_rejection_threshold: 4.0
+    odom1_pose_max_step: 0.03
+    odom1_timeout: 2.0
