@@ -94,14 +94,15 @@ _KNOWN_GLOBAL = {
     "reset_on_time_jump", "predict_to_current_time", "gravitational_acceleration",
     "process_noise_covariance", "initial_estimate_covariance", "initial_state",
     "dynamic_process_noise_covariance", "use_sim_time", "odometry_topic",
+    "filter_type", "alpha", "kappa", "beta",
     "start_type_description_service",
 }
 #: robot_localization names accepted without effect here (reported as ignored).
 _IGNORED_GLOBAL = {
-    "clear_params", "filter_type", "transform_time_offset", "transform_timeout", "tf_prefix",
+    "clear_params", "transform_time_offset", "transform_timeout", "tf_prefix",
     "use_control", "stamped_control", "control_timeout", "control_config",
     "acceleration_limits", "acceleration_gains", "deceleration_limits", "deceleration_gains",
-    "disabled_at_startup", "permit_corrected_publication", "alpha", "kappa", "beta",
+    "disabled_at_startup", "permit_corrected_publication",
 }
 
 @dataclass(frozen=True)
@@ -133,6 +134,11 @@ class FusionConfig:
     initial_state: tuple[float, ...] | None = None
     sensors: tuple[SensorConfig, ...] = ()
     static_transforms: Mapping[str, StaticTransform] = field(default_factory=dict)
+    #: ``ekf`` or ``ukf`` (robot_localization's node choice; its ukf parameters below).
+    filter_type: str = "ekf"
+    alpha: float = 0.001
+    kappa: float = 0.0
+    beta: float = 2.0
     unknown_parameters: tuple[str, ...] = ()
     ignored_parameters: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
@@ -433,6 +439,13 @@ def parse_params(params: Mapping[str, Any]) -> FusionConfig:
         if key.startswith("qos_overrides."):  # rclpy's own QoS override parameters
             used.add(key)
     odometry_topic = str(get("odometry_topic", "odometry/filtered"))
+    filter_type = str(get("filter_type", "ekf")).lower()
+    if filter_type not in ("ekf", "ukf"):
+        msg = f"filter_type must be 'ekf' or 'ukf', got {filter_type!r}"
+        raise FusionConfigError(msg)
+    ukf = {"alpha": _float("alpha", get("alpha", 0.001), positive=True),
+           "kappa": _float("kappa", get("kappa", 0.0)),
+           "beta": _float("beta", get("beta", 2.0), nonneg=True)}
 
     ignored = sorted(k for k in p if k not in used and k.split(".")[0] in _IGNORED_GLOBAL)
     unknown = sorted(k for k in p if k not in used and k not in ignored)
@@ -447,7 +460,8 @@ def parse_params(params: Mapping[str, Any]) -> FusionConfig:
         gravitational_acceleration_mps2=gravity, process_noise=process_noise,
         initial_covariance=initial_cov, initial_state=initial_state, sensors=tuple(sensors),
         static_transforms=transforms, unknown_parameters=tuple(unknown),
-        ignored_parameters=tuple(ignored), warnings=tuple(notes), **scalars,
+        ignored_parameters=tuple(ignored), warnings=tuple(notes), filter_type=filter_type,
+        **ukf, **scalars,
     )
 
 

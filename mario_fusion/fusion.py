@@ -110,8 +110,15 @@ class FusionCore:
 
     def __init__(self, config: FusionConfig) -> None:
         self.config = config
-        self.ekf = Ekf(config.process_noise_matrix, config.initial_covariance_matrix,
-                       two_d_mode=config.two_d_mode)
+        if config.filter_type == "ukf":
+            from mario_fusion.ukf import Ukf  # filterpy is imported only when asked for
+
+            self.ekf: Ekf = Ukf(config.process_noise_matrix, config.initial_covariance_matrix,
+                                two_d_mode=config.two_d_mode, alpha=config.alpha,
+                                kappa=config.kappa, beta=config.beta)
+        else:
+            self.ekf = Ekf(config.process_noise_matrix, config.initial_covariance_matrix,
+                           two_d_mode=config.two_d_mode)
         self.frontends: dict[str, SensorFrontEnd] = frontends_for(config)
         self.stats = FusionStats()
         self._seq = itertools.count()

@@ -97,8 +97,10 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
         assert {s.name for s in cfg.sensors} == {"odom0", "imu0"}
     ukf = parse_params(load_params_file(folder / "test_ukf_localization_node_bag1.yaml",
                                         "test_ukf_localization_node_bag1_ukf"))
-    assert ukf.unknown_parameters == ()  # UKF-only names are known, reported as without effect
-    assert {"alpha", "kappa", "beta"} <= set(ukf.ignored_parameters)
+    assert ukf.unknown_parameters == ()  # the UKF's names are known and used
+    assert (ukf.filter_type, ukf.alpha, ukf.kappa, ukf.beta) == ("ukf", 0.001, 0.0, 2.0)
+    with pytest.raises(FusionConfigError, match="filter_type"):
+        parse_params({"filter_type": "pf"})
 
 
 @pytest.mark.parametrize(("name", "sources"), [

@@ -38,6 +38,11 @@ def _peer(shared_data: Path) -> Path:
      "test_ekf_localization_node_bag1_ekf", {"static_transforms": {"imu_link": _BAG1_IMU_MOUNT}}),
     ("ekf_bag2", "test2.bag", "test_ekf_localization_node_bag2.yaml",
      "test_ekf_localization_node_bag2_ekf", {}),
+    # The UKF (filter_type: ukf, alpha 0.001 kappa 0 beta 2) on filterpy, same files.
+    ("ukf_bag1", "test1.bag", "test_ukf_localization_node_bag1.yaml",
+     "test_ukf_localization_node_bag1_ukf", {"static_transforms": {"imu_link": _BAG1_IMU_MOUNT}}),
+    ("ukf_bag2", "test2.bag", "test_ukf_localization_node_bag2.yaml",
+     "test_ukf_localization_node_bag2_ukf", {}),
 ])
 def test_final_position_within_peer_tolerance(shared_data: Path, case: str, bag: str,
                                               yaml_name: str, node: str, extra: dict) -> None:
@@ -47,6 +52,7 @@ def test_final_position_within_peer_tolerance(shared_data: Path, case: str, bag:
     params.update(extra)
     config = parse_params(params)
     assert config.unknown_parameters == ()  # the peer's file is understood as written
+    assert config.filter_type == case[:3]
     core = FusionCore(config)
     times, states, covs = run_filter(config, records_from_bag(folder / bag, config), core)
     final = states[-1, :3]
