@@ -11,6 +11,7 @@ from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, NavSatFix, NavSa
 from mario_description.robot import STEER_JOINTS, WHEEL_JOINTS
 from mario_sim.camera_model import StereoCameraModel
 from mario_sim.errors import SimConfigError
+from mario_sim.gps_model import GpsReading
 from mario_sim.physics import BaseState
 from mario_sim.twin import ImuSample, JointSample
 
@@ -104,8 +105,12 @@ def base_state_to_odometry(state: BaseState, t_s: float, frame_id: str = "odom",
 
 
 def navsat_fix_msg(fix: tuple[float, float, float], t_s: float, frame_id: str,
-                   horizontal_std_m: float, vertical_std_m: float) -> NavSatFix:
-    """/gps/fix: an RTK-fixed position with its diagonal covariance."""
+                   horizontal_std_m: float, vertical_std_m: float,
+                   reading: GpsReading | None = None) -> NavSatFix:
+    """/gps/fix: an RTK-fixed position with its diagonal covariance, or what a sky-view
+    ``reading`` says (status, service, covariance and its type; NO_FIX with NaN)."""
+    if reading is not None:
+        return _navsat_fix_from_reading(fix, t_s, frame_id, reading)
     msg = NavSatFix()
     msg.header.stamp = time_to_stamp(t_s)
     msg.header.frame_id = frame_id
@@ -115,6 +120,23 @@ def navsat_fix_msg(fix: tuple[float, float, float], t_s: float, frame_id: str,
     h, v = horizontal_std_m ** 2, vertical_std_m ** 2
     msg.position_covariance = [h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, v]
     msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
+    return msg
+
+
+def _navsat_fix_from_reading(fix: tuple[float, float, float], t_s: float, frame_id: str,
+                             reading: GpsReading) -> NavSatFix:
+    msg = NavSatFix()
+    msg.header.stamp = time_to_stamp(t_s)
+    msg.header.frame_id = frame_id
+    msg.status.status = reading.status
+    msg.status.service = reading.service
+    msg.latitude, msg.longitude, msg.altitude = (float(v) for v in fix)
+    if reading.covariance_type == NavSatFix.COVARIANCE_TYPE_UNKNOWN:
+        msg.position_covariance = [0.0] * 9
+    else:
+        h, v = reading.horizontal_std_m ** 2, reading.vertical_std_m ** 2
+        msg.position_covariance = [h, 0.0, 0.0, 0.0, h, 0.0, 0.0, 0.0, v]
+    msg.position_covariance_type = reading.covariance_type
     return msg
 
 

@@ -20,6 +20,7 @@ from mario_description.worlds import OrchardParams, World, flat_field, orchard
 from mario_sim import sensor_models as sm
 from mario_sim.camera_model import StereoCameraModel, preset
 from mario_sim.errors import SimConfigError
+from mario_sim.gps_model import GpsReading, sky_view_receiver
 from mario_sim.physics import BaseState, MarioPhysics
 
 TICK_STEPS = 5  # physics steps per tick: 5 × 2 ms = 10 ms
@@ -43,6 +44,7 @@ class TwinParams:
     imu_rate_hz: float = 50.0
     ground_truth_rate_hz: float = 50.0
     gps_rate_hz: float = 5.0
+    gps_model: str = "perfect"             # perfect | sky_view (mario_sim.gps_model)
     clock_rate_hz: float = 50.0   # enough for 50 Hz controllers; drives with a 100 Hz base set 100
     camera: str = "off"                    # off | vga | hd720
     camera_rate_hz: float = 10.0
@@ -137,6 +139,7 @@ class TickOutput:
     imu: ImuSample | None = None
     ground_truth: BaseState | None = None
     gps: tuple[float, float, float] | None = None
+    gps_reading: GpsReading | None = None  # with gps_model sky_view: the fix's quality
     stereo: tuple[NDArray[np.uint8], NDArray[np.uint8]] | None = None
     notes: list[str] = field(default_factory=list)
 
@@ -171,6 +174,8 @@ class Twin:
                                       params.datum_altitude_m)
         self.gps_noise = sm.GpsNoise(params.gps_horizontal_noise_m, params.gps_vertical_noise_m)
         self._gps_rng = np.random.default_rng(params.seed + 2)
+        self._sky_gps = sky_view_receiver(params.gps_model, params.make_world().trees, self.datum,
+                                          self._gps_rng)
         self._image_rng = np.random.default_rng(params.seed + 3)
         self._schedules = {name: _Schedule(getattr(params, f"{name}_rate_hz"))
                            for name in ("clock", "joint_state", "imu", "ground_truth", "gps")}
@@ -222,7 +227,10 @@ class Twin:
             out.imu = ImuSample(gyro, accel, quat)
         if s["ground_truth"].due(t):
             out.ground_truth = self.ground_truth()
-        if s["gps"].due(t):
+        if s["gps"].due(t) and self._sky_gps is not None:
+            out.gps_reading, out.gps = self._sky_gps.measure_geodetic(
+                t, self.physics.base_state().position_m)
+        elif s["gps"].due(t):
             out.gps = sm.gps_measure(self.physics.base_state().position_m, self.gps_noise,
                                      self.datum, self._gps_rng)
         if "camera" in s and s["camera"].due(t):

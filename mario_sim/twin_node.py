@@ -135,7 +135,7 @@ class TwinNode(Node):
         if out.gps is not None:
             self._pub_gps.publish(conv.navsat_fix_msg(out.gps, t, "base_link",
                                                       p.gps_horizontal_noise_m,
-                                                      p.gps_vertical_noise_m))
+                                                      p.gps_vertical_noise_m, out.gps_reading))
         if out.stereo is not None and self.twin.camera is not None:
             for side, image in zip(("left", "right"), out.stereo, strict=True):
                 frame = f"{side}_camera_optical_frame"
