@@ -148,6 +148,9 @@ class Ekf:
         self.process_noise = _check_square("process_noise_covariance", process_noise)
         self.initial_covariance = _check_square("initial_estimate_covariance", initial_covariance)
         self.two_d_mode = two_d_mode
+        #: Velocity members held at 0 because nothing alive observes them or their pose
+        #: member (set by FusionCore when a source falls silent; docs/fusion.md).
+        self.held_members: tuple[int, ...] = ()
         self.reset()
 
     def reset(self) -> None:
@@ -171,6 +174,8 @@ class Ekf:
         s[3:6] = (s[3:6] + math.pi) % TAU - math.pi
         if self.two_d_mode:
             s[list(TWO_D_MEMBERS)] = 0.0
+        if self.held_members:
+            s[list(self.held_members)] = 0.0
         P = self.covariance
         self.covariance = 0.5 * (P + P.T)
 

@@ -33,14 +33,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from mario_fusion.config import FusionConfig
-from mario_fusion.ekf import STATE_SIZE, Ekf, Measurement, validated
+from mario_fusion.config import FusionConfig, SensorConfig
+from mario_fusion.ekf import STATE_NAMES, STATE_SIZE, VX, Ekf, Measurement, validated
 from mario_fusion.errors import MeasurementError
 from mario_fusion.frontend import SensorFrontEnd, force_two_d, frontends_for
 from mario_fusion.geometry import rotation_from_quaternion, rpy_from_rotation
 from mario_fusion.measurements import AnyMeasurement, PoseMeasurement
 
 _TIME_EPS_S = 1e-9
+#: s of silence after which a source without ``<src>_timeout`` counts as silent.
+_DEFAULT_SILENCE_S = 1.0
 
 
 @dataclass
@@ -58,6 +60,8 @@ class FusionStats:
     resets: int = 0
     timeouts: int = 0
     last_invalid_reason: str = ""
+    silent: list[str] = field(default_factory=list)   # sources silent past their timeout
+    held: list[str] = field(default_factory=list)     # velocity members held at 0
 
     def as_dict(self) -> dict[str, object]:
         """Plain dict for logs and JSON."""
@@ -81,6 +85,16 @@ class _Saved:
     time_s: float
     state: NDArray[np.float64]
     covariance: NDArray[np.float64]
+
+
+def _observed_members(sensor: SensorConfig) -> NDArray[np.bool_]:
+    """(15,) the state members a source's updates measure (differential poses → velocities)."""
+    mask = sensor.mask_array.copy()
+    if sensor.differential:
+        pose = mask[0:6].copy()
+        mask[0:6] = False
+        mask[6:12] |= pose
+    return mask
 
 
 def merge_parts(sensor: str, parts: list[Measurement]) -> list[Measurement]:
@@ -122,6 +136,10 @@ class FusionCore:
         self.frontends: dict[str, SensorFrontEnd] = frontends_for(config)
         self.stats = FusionStats()
         self._seq = itertools.count()
+        self._observes = {s.name: _observed_members(s) for s in config.sensors if any(s.mask)}
+        #: ("silent" | "back", source, seconds): for the node to log once each, then drained.
+        self.events: list[tuple[str, str, float]] = []
+        self._silent: set[str] = set()
         self._clear()
         self._last_set_pose_s = -math.inf
 
@@ -196,6 +214,10 @@ class FusionCore:
             self._last_stamp[record.sensor] = stamp
             return False
         self._last_stamp[record.sensor] = stamp
+        if record.sensor in self._silent:
+            self._silent.discard(record.sensor)
+            self.stats.silent = sorted(self._silent)
+            self.events.append(("back", record.sensor, 0.0))
         for m in measurements:
             heapq.heappush(self._queue, (m.time_s, next(self._seq), m))
         return True
@@ -227,11 +249,40 @@ class FusionCore:
         self._last_set_pose_s = float(pose.stamp_s)
 
     # ---- integration ----------------------------------------------------------------
+    def _check_silence(self, now_s: float) -> None:
+        """Flag sources silent past their timeout; hold the velocities nothing alive observes.
+
+        A velocity member (vx ... vyaw) is held at 0 when no live source measures it or its
+        pose member (z after VO died, with nothing else measuring z or vz): the state
+        cannot run away on a stale rate. A source is live once heard and until silent.
+        """
+        for name in self._observes:
+            sensor = self.config.sensor(name)
+            last = self._last_stamp.get(name)
+            if last is None or name in self._silent:
+                continue
+            timeout = sensor.timeout_s if sensor.timeout_s > 0 else _DEFAULT_SILENCE_S
+            if now_s - last > timeout:
+                self._silent.add(name)
+                self.stats.silent = sorted(self._silent)
+                self.events.append(("silent", name, now_s - last))
+        observed = np.zeros(STATE_SIZE, dtype=bool)
+        for name, members in self._observes.items():
+            if name in self._last_stamp and name not in self._silent:
+                observed |= members
+        held = tuple(int(i) for i in range(VX, VX + 6)
+                     if not observed[i] and not observed[i - VX])
+        if held != self.ekf.held_members:
+            self.ekf.held_members = held
+            self.stats.held = [STATE_NAMES[i] for i in held]
+
     def update(self, now_s: float) -> FilterOutput | None:
         """Fuse every queued measurement stamped at or before ``now_s``; the estimate after."""
         if now_s < self._last_now_s - _TIME_EPS_S and self.config.reset_on_time_jump:
             self.reset()
         self._last_now_s = now_s
+        if self.ekf.initialized:
+            self._check_silence(now_s)
         cfg = self.config
         predict_now = cfg.predict_to_current_time
         if self._queue and self._queue[0][0] <= now_s:

@@ -138,6 +138,14 @@ class FusionNode(Node):
         (too old, out of order: warning), gate rejections and late data (debug)."""
         stats = self.core.stats
         log = self.get_logger()
+        for kind, name, silent_s in self.core.events:
+            topic = self.config.sensor(name).topic
+            if kind == "silent":
+                held = f"; held at 0: {', '.join(stats.held)}" if stats.held else ""
+                log.warning(f"{name} ({topic}) silent for {silent_s:.1f} s{held}")
+            else:
+                log.warning(f"{name} ({topic}) is back")
+        self.core.events.clear()
         for reason, count in stats.invalid.items():
             if count > self._reported.get(reason, 0):
                 log.warning(

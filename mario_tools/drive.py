@@ -40,6 +40,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--fusion", default=None,
                         help="fusion config in mario_fusion/config (default: wo_imu, or "
                              "svo_wo_imu with a camera)")
+    parser.add_argument("--gps", choices=("perfect", "sky_view"), default="perfect",
+                        help="twin GPS model; sky_view also runs navsat and fuses GPS "
+                             "(wo_imu_gps / svo_wo_imu_gps) and reports fix quality")
     parser.add_argument("--record", metavar="OUT", default=None, help="record a rosbag2 bag")
     parser.add_argument("--report", metavar="DIR", default="reports/drive",
                         help="write plots and JSON to DIR (default reports/drive)")
@@ -114,6 +117,10 @@ def run(args: argparse.Namespace) -> int:
     enable = ["route"]
     camera = args.camera != "off"
     fusion_cfg = args.fusion or ("svo_wo_imu" if camera else "wo_imu")
+    if args.gps != "perfect":
+        from mario_tools.gps_metrics import gps_drive_setup
+
+        fusion_cfg = gps_drive_setup(args, camera, overrides, enable)
     if camera:
         enable.append("vo")
     try:
@@ -175,6 +182,11 @@ def run(args: argparse.Namespace) -> int:
     result.update(extra)
     result["route"] = args.route
     result["world"] = world
+    if args.gps != "perfect":
+        from mario_tools.gps_metrics import drive_gps_figures
+
+        result.update(drive_gps_figures(args, record, monitor, world, Path(args.report)
+                                        if args.report and not args.no_report else None))
     if args.report and not args.no_report:
         from mario_tools.drive_report import write_drive_report
 

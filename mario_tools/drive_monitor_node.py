@@ -19,8 +19,8 @@ from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSDurabilityPolicy, QoSProfile, ReliabilityPolicy
-from sensor_msgs.msg import JointState
+from rclpy.qos import QoSDurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from sensor_msgs.msg import JointState, NavSatFix
 from std_msgs.msg import Bool
 
 from mario_tools.drive_metrics import DriveRecord
@@ -93,6 +93,8 @@ class DriveMonitor:
                                       lambda m, t=topic: self._on_icr(t, m), _RELIABLE)
         n.create_subscription(DiagnosticStatus, "/vo/quality", self._on_quality, _RELIABLE)
         n.create_subscription(Bool, "/route/done", self._on_done, _LATCHED)
+        self.gps_fixes: list[list[float]] = []  # t, NavSatStatus status, horizontal variance
+        n.create_subscription(NavSatFix, "/gps/fix", self._on_fix, qos_profile_sensor_data)
         self.recorder = None
         if record_path:
             from mario_tools.bag.record_node import attach_recorder
@@ -109,6 +111,11 @@ class DriveMonitor:
         with self._lock:
             self.gt.append(_pose_row(msg))
             self.gt_twist.append([_stamp(msg), tw.linear.x, tw.linear.y, tw.angular.z])
+
+    def _on_fix(self, msg: NavSatFix) -> None:
+        with self._lock:
+            self.gps_fixes.append([_stamp(msg), float(msg.status.status),
+                                   float(msg.position_covariance[0])])
 
     def _on_est(self, topic: str, msg: Odometry) -> None:
         with self._lock:

@@ -15,8 +15,9 @@ nodes:
   route:  {node: route, required: true, enabled: false}   # exits 0 when the route is done
   joy:    {node: joy, name: joy_node, params_file: mario_teleop/config/teleop.yaml, respawn: true, respawn_delay_s: 2.0, enabled: false}  # a pad may come and go
   teleop: {node: teleop, name: teleop_twist_joy_node, params_file: mario_teleop/config/teleop.yaml, enabled: false}
-  vo:     {node: vo, enabled: false}
+  vo:     {node: vo, enabled: false, respawn: true, respawn_delay_s: 1.0}  # back after a crash
   fusion: {node: fusion, params_file: mario_fusion/config/wo_imu.yaml, enabled: false}  # thesis case C
+  navsat: {node: navsat, params_file: mario_fusion/config/navsat.yaml, remappings: {imu: /imu/data}, enabled: false}  # /gps/fix -> /odometry/gps
   foxglove: {module: mario_tools.viz_node, enabled: false}  # live view on ws://127.0.0.1:8765
 # --viz: the Foxglove live view, the twin at wall-clock pace (watchable) with its stereo pair
 # rendered so the view has images to show.
