@@ -64,11 +64,14 @@ class NavsatConfig:
     gps_frame: str = "gps"
     base_link_frame: str = "base_link"
     world_frame: str = "odom"
+    #: *here*: fixes whose horizontal standard deviation exceeds this (m) are not used.
+    max_horizontal_std_m: float = math.inf
 
 
 _FLOATS = {"frequency": "frequency_hz", "delay": "delay_s",
            "magnetic_declination_radians": "magnetic_declination_rad",
-           "yaw_offset": "yaw_offset_rad", "transform_timeout": "transform_timeout_s"}
+           "yaw_offset": "yaw_offset_rad", "transform_timeout": "transform_timeout_s",
+           "max_horizontal_std": "max_horizontal_std_m"}
 _BOOLS = {"zero_altitude", "publish_filtered_gps", "use_odometry_yaw", "wait_for_datum",
           "use_local_cartesian", "broadcast_cartesian_transform",
           "broadcast_cartesian_transform_as_parent_frame"}
@@ -307,6 +310,16 @@ class NavsatTransform:
         self.datum_time_s: float | None = None
         self._offset = np.array(config.antenna_offset_m, dtype=np.float64)
 
+    def check(self, fix: GpsFix) -> None:
+        """:func:`check_fix`, then ``max_horizontal_std`` (reason ``too_uncertain``)."""
+        check_fix(fix)
+        cov = np.asarray(fix.covariance_enu, dtype=np.float64).reshape(3, 3)
+        std = math.sqrt(max(cov[0, 0], cov[1, 1]))
+        if std > self.config.max_horizontal_std_m:
+            msg = (f"NavSatFix at {fix.stamp_s:.3f} s: horizontal std {std:.3f} m beyond "
+                   f"max_horizontal_std {self.config.max_horizontal_std_m} m: not used")
+            raise MeasurementError("too_uncertain", msg)
+
     @property
     def ready(self) -> bool:
         """True once the datum and the transform are set."""
@@ -319,7 +332,7 @@ class NavsatTransform:
         ``heading_enu_rad`` is the robot's true heading (0 = east), declination and offset
         already added; the antenna offset is removed with that heading.
         """
-        check_fix(fix)
+        self.check(fix)
         cfg = self.config
         self.cartesian = Cartesian(fix.latitude_deg, fix.longitude_deg, fix.altitude_m,
                                    cfg.use_local_cartesian)
@@ -349,7 +362,7 @@ class NavsatTransform:
         if not self.ready:
             msg = "navsat transform has no datum yet"
             raise MeasurementError("no_datum", msg)
-        check_fix(fix)
+        self.check(fix)
         assert self.cartesian is not None and self._world_from_cart_t is not None
         rot = self._world_from_cart_rot
         antenna_world = rot @ np.array(self.cartesian.forward(

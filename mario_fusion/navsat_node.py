@@ -31,7 +31,6 @@ from mario_fusion.geometry import rotation_from_quaternion, rpy_from_rotation
 from mario_fusion.navsat import (
     GpsFix,
     NavsatTransform,
-    check_fix,
     heading_from_imu_yaw,
     parse_navsat_params,
 )
@@ -95,11 +94,15 @@ class NavsatNode(Node):
     def _on_fix(self, msg: NavSatFix) -> None:
         fix = fix_from_ros(msg)
         try:
-            check_fix(fix)
+            self.transform.check(fix)
         except MeasurementError as err:
             count = self._refused[err.reason] = self._refused.get(err.reason, 0) + 1
-            self.get_logger().warning(f"fix refused ({err.reason}, {count} so far): {err}",
-                                      throttle_duration_sec=5.0)
+            if err.reason == "too_uncertain":  # a policy, not bad data
+                self.get_logger().info(f"fix not used ({count} so far): {err}",
+                                       throttle_duration_sec=10.0)
+            else:
+                self.get_logger().warning(f"fix refused ({err.reason}, {count} so far): {err}",
+                                          throttle_duration_sec=5.0)
             return
         if self._first_fix_s is None:
             self._first_fix_s = fix.stamp_s

@@ -15,3 +15,8 @@
     # The twin's antenna: on base_link (its /gps/fix is the base origin). On the robot, the
     # Piksi's position in base_link (m), tf2 not being available.
     antenna_offset: [0.0, 0.0, 0.0]
+    # *here*: use RTK-fixed fixes only (σ ≤ 10 cm). Float and single-point fixes carry a
+    # slowly wandering multipath bias (metres, tens of seconds) that consecutive fixes share;
+    # the filter takes each fix as independent, so at 5 Hz it would follow the bias and do
+    # worse than the wheels (orchard-loop:20x3, sky view: fused 1.2 % with them, WO 0.26 %).
+    max_horizontal_std: 0.1
