@@ -349,7 +349,8 @@ class NavsatTransform:
     def set_datum_from_parameter(self, stamp_s: float, altitude_m: float = 0.0) -> None:
         """``datum`` [lat, lon, heading]: the world frame's origin is there, its x at heading."""
         lat, lon, heading = self.config.datum  # type: ignore[misc]
-        fix = GpsFix(stamp_s, STATUS_FIX, lat, lon, altitude_m, np.eye(3), COVARIANCE_TYPE_KNOWN)
+        fix = GpsFix(stamp_s, STATUS_FIX, lat, lon, altitude_m, np.eye(3) * 1e-6,
+                     COVARIANCE_TYPE_KNOWN)  # exact by definition
         saved = self._offset
         self._offset = np.zeros(3)  # the datum is the world origin itself, not an antenna
         try:

@@ -147,3 +147,14 @@ def test_peer_parameter_files_parse_and_unknown_names_are_refused(shared_data: P
         parse_navsat_params({"magnetic_declination_radian": 0.04})
     with pytest.raises(FusionConfigError, match="datum"):
         parse_navsat_params({"wait_for_datum": True})
+
+
+def test_max_horizontal_std_refuses_float_but_not_the_datum_parameter() -> None:
+    cfg = NavsatConfig(max_horizontal_std_m=0.1, datum=(51.0, 5.0, 0.0), wait_for_datum=True)
+    nav = NavsatTransform(cfg)
+    nav.set_datum_from_parameter(0.0)
+    assert nav.to_world(_fix(51.0, 5.0, std=0.02), 0.0).position_m[:2] == pytest.approx(
+        [0.0, 0.0], abs=1e-6)
+    with pytest.raises(MeasurementError) as err:
+        nav.to_world(_fix(51.0, 5.0, std=0.5), 0.0)
+    assert err.value.reason == "too_uncertain"
