@@ -34,7 +34,16 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mario_fusion.config import FusionConfig, SensorConfig
-from mario_fusion.ekf import STATE_NAMES, STATE_SIZE, VX, Ekf, Measurement, validated
+from mario_fusion.ekf import (
+    STATE_NAMES,
+    STATE_SIZE,
+    VX,
+    VY,
+    VYAW,
+    Ekf,
+    Measurement,
+    validated,
+)
 from mario_fusion.errors import MeasurementError
 from mario_fusion.frontend import SensorFrontEnd, force_two_d, frontends_for
 from mario_fusion.geometry import rotation_from_quaternion, rpy_from_rotation
@@ -43,6 +52,9 @@ from mario_fusion.measurements import AnyMeasurement, PoseMeasurement
 _TIME_EPS_S = 1e-9
 #: s of silence after which a source without ``<src>_timeout`` counts as silent.
 _DEFAULT_SILENCE_S = 1.0
+#: Planar rates coast this many timeouts on a silent source before they are held.
+_PLANAR_HOLD_FACTOR = 3.0
+_PLANAR = (VX, VY, VYAW)
 
 
 @dataclass
@@ -249,27 +261,36 @@ class FusionCore:
         self._last_set_pose_s = float(pose.stamp_s)
 
     # ---- integration ----------------------------------------------------------------
+    def _timeout(self, name: str) -> float:
+        t = self.config.sensor(name).timeout_s
+        return t if t > 0 else _DEFAULT_SILENCE_S
+
     def _check_silence(self, now_s: float) -> None:
         """Flag sources silent past their timeout; hold the velocities nothing alive observes.
 
         A velocity member (vx ... vyaw) is held at 0 when no live source measures it or its
         pose member (z after VO died, with nothing else measuring z or vz): the state
-        cannot run away on a stale rate. A source is live once heard and until silent.
+        cannot run away on a stale rate. A source is live once heard and until silent; for
+        the planar rates (vx, vy, vyaw) a silent source still counts for 3 timeouts, so a
+        short gap in the wheel odometry coasts on the last velocity instead of stopping.
         """
         for name in self._observes:
-            sensor = self.config.sensor(name)
             last = self._last_stamp.get(name)
             if last is None or name in self._silent:
                 continue
-            timeout = sensor.timeout_s if sensor.timeout_s > 0 else _DEFAULT_SILENCE_S
-            if now_s - last > timeout:
+            if now_s - last > self._timeout(name):
                 self._silent.add(name)
                 self.stats.silent = sorted(self._silent)
                 self.events.append(("silent", name, now_s - last))
         observed = np.zeros(STATE_SIZE, dtype=bool)
         for name, members in self._observes.items():
-            if name in self._last_stamp and name not in self._silent:
+            last = self._last_stamp.get(name)
+            if last is None:
+                continue
+            if name not in self._silent:
                 observed |= members
+            elif now_s - last <= _PLANAR_HOLD_FACTOR * self._timeout(name):
+                observed[list(_PLANAR)] |= members[list(_PLANAR)]  # coast a little longer
         held = tuple(int(i) for i in range(VX, VX + 6)
                      if not observed[i] and not observed[i - VX])
         if held != self.ekf.held_members:
