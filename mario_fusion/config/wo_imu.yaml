@@ -22,9 +22,12 @@
     # robot frame even when WO's own heading has drifted (the thesis: "the rotational estimation
     # of WO has failed"), and the filter re-integrates it with the IMU's yaw. Fused as absolute
     # x, y the WO drift would pass straight through and the IMU yaw could not correct it.
+    # WO's heading change is fused too (yaw, differential → vyaw): in the twin the wheels'
+    # heading is better than the AHRS's over a drive (docs/fusion.md, *Never worse than the
+    # best source*).
     odom0: /wheel/odom
     odom0_differential: true
-    odom0_config: [true, true, false,  false, false, false,
+    odom0_config: [true, true, false,  false, false, true,
                   false, false, false,  false, false, false,  false, false, false]
     odom0_queue_size: 10
     imu0: /imu/data
@@ -32,3 +35,7 @@
                   false, false, false,  false, false, false,  false, false, false]
     imu0_queue_size: 10
     imu0_remove_gravitational_acceleration: true
+    # The AHRS yaw relative to its first reading: the filter's odom frame starts at the
+    # spawn heading, as WO's does; the AHRS's absolute heading error (0.015 rad, wandering
+    # over minutes) would otherwise be a constant heading offset of the whole track.
+    imu0_relative: true

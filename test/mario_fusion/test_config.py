@@ -104,7 +104,14 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
 
 
 @pytest.mark.parametrize(("name", "sources"), [
-    ("wo_imu.yaml", {"odom0": ("/wheel/odom", ["x", "y"]), "imu0": ("/imu/data", ["yaw"])}),
+    ("wo_imu.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+                     "imu0": ("/imu/data", ["yaw"])}),
+    ("wo_imu_gps.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+                         "imu0": ("/imu/data", ["yaw"]), "odom1": ("/odometry/gps", ["x", "y"])}),
+    ("svo_wo_imu_gps.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
+                             "odom1": ("/wheel/odom", ["x", "y"]),
+                             "imu0": ("/imu/data", ["roll", "pitch", "yaw"]),
+                             "odom2": ("/odometry/gps", ["x", "y"])}),
     ("svo_imu.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
                       "imu0": ("/imu/data", ["roll", "pitch", "yaw"])}),
     ("svo_wo_imu.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
@@ -119,6 +126,6 @@ def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
     assert cfg.unknown_parameters == () and cfg.ignored_parameters == ()
     got = {s.name: (s.topic, [names[i] for i, m in enumerate(s.mask) if m]) for s in cfg.sensors}
     assert got == sources
-    assert cfg.two_d_mode == (name == "wo_imu.yaml")
+    assert cfg.two_d_mode == name.startswith("wo_imu")
     if "imu0" in sources:  # the twin's IMU mount (DESIGN.md §1)
         assert cfg.static_transforms["imu_link"].translation_m == (-0.16, -0.05, 0.51)
