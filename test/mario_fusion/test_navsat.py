@@ -158,3 +158,15 @@ def test_max_horizontal_std_refuses_float_but_not_the_datum_parameter() -> None:
     with pytest.raises(MeasurementError) as err:
         nav.to_world(_fix(51.0, 5.0, std=0.5), 0.0)
     assert err.value.reason == "too_uncertain"
+
+
+@pytest.mark.slow
+def test_node_refuses_unknown_parameters(ros_domain: int) -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.run(
+        [sys.executable, "-m", "mario_fusion.navsat_node", "--ros-args", "-p",
+         "magnetic_declination_radian:=0.04"], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 1
+    assert "unknown navsat_transform parameters ['magnetic_declination_radian']" in proc.stderr
