@@ -48,5 +48,5 @@
                   false, false, false,  false, false, false,  false, false, false]
     odom2_queue_size: 10
     odom2_pose_rejection_threshold: 4.0
-    odom2_pose_max_step: 0.03
+    odom2_pose_max_step: 0.1
     odom2_timeout: 2.0

@@ -51,5 +51,5 @@
                   false, false, false,  false, false, false,  false, false, false]
     odom1_queue_size: 10
     odom1_pose_rejection_threshold: 4.0
-    odom1_pose_max_step: 0.03
+    odom1_pose_max_step: 0.1
     odom1_timeout: 2.0

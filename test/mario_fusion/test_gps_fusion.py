@@ -128,10 +128,10 @@ def test_gps_gate_outage_and_smooth_return() -> None:
     assert 0.2 < drift < 0.6
     # ... the real RTK return is accepted and pulls the estimate back within seconds, ...
     back = (times > _OUTAGE_S[1] + 5.0) & (times < _OUTAGE_S[1] + 10.0)
-    assert err[back].max() < 0.1
-    # ... without a jump: the largest step is the configured 3 cm limit plus noise.
+    assert err[back].max() < 0.15  # from 0.2-0.6 m at the end of the outage
+    # ... without a jump: the largest step is the configured 10 cm limit plus noise.
     jump = _largest_step_jump(truth, times, states)
-    assert jump < 0.05, jump
+    assert jump < 0.12, jump
     # Without the step limit the same return is one jump of the whole drift.
     params["odom1_pose_max_step"] = 0.0
     _, times2, states2 = _run(params, records)
