@@ -97,12 +97,22 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
         assert {s.name for s in cfg.sensors} == {"odom0", "imu0"}
     ukf = parse_params(load_params_file(folder / "test_ukf_localization_node_bag1.yaml",
                                         "test_ukf_localization_node_bag1_ukf"))
-    assert ukf.unknown_parameters == ()  # UKF-only names are known, reported as without effect
-    assert {"alpha", "kappa", "beta"} <= set(ukf.ignored_parameters)
+    assert ukf.unknown_parameters == ()  # the UKF's names are known and used
+    assert (ukf.filter_type, ukf.alpha, ukf.kappa, ukf.beta) == ("ukf", 0.001, 0.0, 2.0)
+    with pytest.raises(FusionConfigError, match="filter_type"):
+        parse_params({"filter_type": "pf"})
 
 
 @pytest.mark.parametrize(("name", "sources"), [
-    ("wo_imu.yaml", {"odom0": ("/wheel/odom", ["x", "y"]), "imu0": ("/imu/data", ["yaw"])}),
+    ("wo_imu.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+                     "imu0": ("/imu/data", ["yaw"])}),
+    ("wo_imu_gps.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+                         "imu0": ("/imu/data", ["yaw", "vyaw"]),
+                         "odom1": ("/odometry/gps", ["x", "y"])}),
+    ("svo_wo_imu_gps.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
+                             "odom1": ("/wheel/odom", ["x", "y"]),
+                             "imu0": ("/imu/data", ["roll", "pitch", "yaw"]),
+                             "odom2": ("/odometry/gps", ["x", "y"])}),
     ("svo_imu.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
                       "imu0": ("/imu/data", ["roll", "pitch", "yaw"])}),
     ("svo_wo_imu.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
@@ -117,6 +127,6 @@ def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
     assert cfg.unknown_parameters == () and cfg.ignored_parameters == ()
     got = {s.name: (s.topic, [names[i] for i, m in enumerate(s.mask) if m]) for s in cfg.sensors}
     assert got == sources
-    assert cfg.two_d_mode == (name == "wo_imu.yaml")
+    assert cfg.two_d_mode == name.startswith("wo_imu")
     if "imu0" in sources:  # the twin's IMU mount (DESIGN.md §1)
         assert cfg.static_transforms["imu_link"].translation_m == (-0.16, -0.05, 0.51)
