@@ -22,11 +22,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from mario_drift.errors import TrainingError
 
 #: MFs never get narrower than this (normalised input units): a collapsed MF fires nowhere.
 MIN_SIGMA = 1e-3
+#: BLAS threads while training: on shared or small CPUs (2 cores here, the robot's NUC)
+#: multi-threaded OpenBLAS made one 1500x75 least-squares solve 50x slower under load.
+TRAINING_BLAS_THREADS = 1
 #: Firing strengths sum to at least this, so ᾱ is defined far outside every MF.
 _TINY = 1e-300
 
@@ -123,12 +127,28 @@ class Anfis:
         rule_out = xe @ self.consequents.T  # (N, n_rules) Z_r
         return np.sum(nb * rule_out, axis=1)
 
+    def predict_one(self, u: NDArray[np.float64]) -> float:
+        """Eqs 7.7-7.11 for one input vector ``u`` (n_inputs,): the node's per-frame path."""
+        mf = np.exp(-0.5 * ((u[:, None] - self.centres) / self.sigmas) ** 2)
+        alpha = mf[0]
+        for i in range(1, self.n_inputs):  # rule order: the last input varies fastest
+            alpha = np.multiply.outer(alpha, mf[i]).reshape(-1)
+        total = float(alpha.sum())
+        if total <= _TINY:
+            return float(np.mean(self.consequents[:, :-1] @ u + self.consequents[:, -1]))
+        return float(alpha @ (self.consequents[:, :-1] @ u + self.consequents[:, -1])) / total
+
     def fit_consequents(self, x: NDArray[np.float64], y: NDArray[np.float64],
                         ridge: float = 0.0) -> None:
         """Forward pass of the hybrid rule: least squares for the consequents, premises fixed.
 
         ``ridge`` > 0 adds λ‖θ‖² (for rules the data never fires); 0 is plain least squares.
         """
+        with threadpool_limits(limits=TRAINING_BLAS_THREADS, user_api="blas"):
+            self._fit_consequents(x, y, ridge)
+
+    def _fit_consequents(self, x: NDArray[np.float64], y: NDArray[np.float64],
+                         ridge: float) -> None:
         x = _as_inputs(x, self.n_inputs)
         phi = self.design_matrix(x)
         y = np.asarray(y, dtype=np.float64).reshape(-1)
@@ -155,10 +175,10 @@ class Anfis:
         w = nb * (rule_out - z[:, None]) * ((z - y) / x.shape[0])[:, None]  # (N, R)
         g_c = np.zeros_like(self.centres)
         g_s = np.zeros_like(self.sigmas)
+        grid = w.reshape((x.shape[0],) + (self.n_mfs,) * self.n_inputs)  # rules on the MF grid
         for i in range(self.n_inputs):
             # sum the rule terms onto the MF of input i each rule uses: (N, n_mfs)
-            per_mf = np.zeros((x.shape[0], self.n_mfs))
-            np.add.at(per_mf.T, self._rule_mf[:, i], w.T)
+            per_mf = grid.sum(axis=tuple(a + 1 for a in range(self.n_inputs) if a != i))
             d = x[:, i:i + 1] - self.centres[i][None]
             s = self.sigmas[i][None]
             g_c[i] = np.sum(per_mf * d / s**2, axis=0)
@@ -239,7 +259,16 @@ def train_hybrid(model: Anfis, x: NDArray[np.float64], y: NDArray[np.float64],
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
         msg = "ANFIS training data contain NaN or inf"
         raise TrainingError(msg)
-    rule = rule or StepSizeRule()
+    with threadpool_limits(limits=TRAINING_BLAS_THREADS, user_api="blas"):
+        return _train_hybrid(model, x, y, x_val, y_val, epochs, patience,
+                             rule or StepSizeRule(), ridge, on_epoch)
+
+
+def _train_hybrid(model: Anfis, x: NDArray[np.float64], y: NDArray[np.float64],
+                  x_val: NDArray[np.float64] | None, y_val: NDArray[np.float64] | None,
+                  epochs: int, patience: int, rule: StepSizeRule, ridge: float,
+                  on_epoch: Callable[[int, float, float | None], None] | None
+                  ) -> tuple[Anfis, TrainingHistory]:
     has_val = x_val is not None and y_val is not None and len(y_val) > 0
     m = model.copy()
     hist = TrainingHistory()
@@ -247,7 +276,7 @@ def train_hybrid(model: Anfis, x: NDArray[np.float64], y: NDArray[np.float64],
     best_val = math.inf
     step = rule.initial
     for epoch in range(epochs):
-        m.fit_consequents(x, y, ridge)
+        m._fit_consequents(x, y, ridge)
         err = rmse(m.predict(x), y)
         hist.train_rmse.append(err)
         hist.step.append(step)
@@ -270,6 +299,6 @@ def train_hybrid(model: Anfis, x: NDArray[np.float64], y: NDArray[np.float64],
         step = rule.next(step, hist.train_rmse)
     if not has_val:
         best = m
-        best.fit_consequents(x, y, ridge)
+        best._fit_consequents(x, y, ridge)
         hist.best_epoch = len(hist.train_rmse) - 1
     return best, hist

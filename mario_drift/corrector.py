@@ -65,9 +65,7 @@ class DriftCorrector:
         s = np.ones(3)
         ratio_xy = ratio_z = 1.0
         if ok:
-            r, outside = self.model.ratios(np.asarray(features, dtype=np.float64))
-            clipped = bool(outside[0])
-            one = {k: float(v[0]) for k, v in r.items()}
+            one, clipped = self.model.ratios_one(np.asarray(features, dtype=np.float64))
             s = scale_matrix(self.model, one)
             ratio_xy, ratio_z = float(s[0]), float(s[2])
         self.clipped_frames += int(clipped)

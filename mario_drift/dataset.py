@@ -35,7 +35,7 @@ MIN_NORM_Z_M = 0.05
 #: VO increments shorter than this give no per-increment sample, m.
 MIN_STEP_M = 0.01
 #: Targets are clipped to this band (the thesis expects E in [0, 1]; ours may exceed 1).
-DEFAULT_TARGET_CLIP: tuple[float, float] = (0.5, 1.5)
+DEFAULT_TARGET_CLIP: tuple[float, float] = (0.0, 2.0)
 #: A quality message belongs to a pose when their stamps differ by less than this, s.
 STAMP_TOLERANCE_S = 1e-6
 

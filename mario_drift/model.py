@@ -6,7 +6,7 @@ Format (``format: mario-drift-model``, ``version: 1``)::
      "kind": "anfis" | "rbf", "target": "thesis" | "increment",
      "inputs": ["inlier_pct", "reprojection_error_px"],
      "input_lo": [...], "input_hi": [...],      # raw units, map to [0, 1]
-     "output_clip": [0.5, 1.5],                  # ratios are clipped to this band
+     "output_clip": {"xy": [lo, hi], ...},       # per output: the training targets' range
      "outputs": {"xy": {...}, "z": {...} | null} # thesis; {"scale": {...}} for increment
      "provenance": {...}}                        # bags, samples, RMSE, command, date
 
@@ -49,7 +49,7 @@ class DriftModel:
     inputs: tuple[str, ...]
     ranges: InputRanges
     outputs: dict[str, Regressor | None]
-    output_clip: tuple[float, float] = (0.5, 1.5)
+    output_clip: dict[str, tuple[float, float]] = field(default_factory=dict)
     provenance: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
@@ -66,10 +66,11 @@ class DriftModel:
         if len(self.inputs) != len(self.ranges.lo):
             msg = f"{len(self.inputs)} inputs but {len(self.ranges.lo)} input ranges"
             raise ModelFileError(msg)
-        lo, hi = self.output_clip
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi):
-            msg = f"output_clip must be 0 < lo < hi, got {self.output_clip}"
-            raise ModelFileError(msg)
+        for key, (lo, hi) in self.output_clip.items():
+            if key not in self.outputs or not (math.isfinite(lo) and math.isfinite(hi)
+                                               and 0.0 <= lo <= hi):
+                msg = f"output_clip[{key!r}] must be 0 <= lo <= hi of an output, got {lo, hi}"
+                raise ModelFileError(msg)
         for key, reg in self.outputs.items():
             if reg is not None and reg.n_inputs != len(self.inputs):
                 msg = f"output {key!r} takes {reg.n_inputs} inputs, the model has {self.inputs}"
@@ -79,8 +80,9 @@ class DriftModel:
                                                            NDArray[np.bool_]]:
         """({output: (N,) ratio}, (N,) True where an input was outside the training range).
 
-        Inputs are clipped to the training range (never extrapolated) and outputs to
-        ``output_clip``; an output without a regressor is 1 (no correction).
+        Inputs are clipped to the training range (never extrapolated) and each output to
+        its ``output_clip`` (the training targets' range); an output without a regressor
+        is 1 (no correction).
         """
         x = np.asarray(x_raw, dtype=np.float64)
         x = x.reshape(1, -1) if x.ndim == 1 else x
@@ -88,7 +90,26 @@ class DriftModel:
         out: dict[str, NDArray[np.float64]] = {}
         for key, reg in self.outputs.items():
             r = np.ones(x.shape[0]) if reg is None else reg.predict(u)
-            out[key] = np.clip(np.nan_to_num(r, nan=1.0), *self.output_clip)
+            if reg is not None and key in self.output_clip:
+                r = np.clip(np.nan_to_num(r, nan=1.0), *self.output_clip[key])
+            out[key] = r
+        return out, outside
+
+    def ratios_one(self, x_raw: NDArray[np.float64]) -> tuple[dict[str, float], bool]:
+        """:meth:`ratios` for one frame's inputs (F,): the node's per-frame path."""
+        u = (x_raw - self.ranges.lo) / (self.ranges.hi - self.ranges.lo)
+        outside = bool(np.any(u < 0.0) or np.any(u > 1.0))
+        u = np.clip(u, 0.0, 1.0)
+        out: dict[str, float] = {}
+        for key, reg in self.outputs.items():
+            if reg is None:
+                out[key] = 1.0
+                continue
+            r = reg.predict_one(u)
+            if not math.isfinite(r):
+                r = 1.0
+            lo, hi = self.output_clip.get(key, (-math.inf, math.inf))
+            out[key] = min(max(r, lo), hi)
         return out, outside
 
     # ----------------------------------------------------------------------- file
@@ -97,7 +118,8 @@ class DriftModel:
         return {
             "format": FORMAT, "version": VERSION, "kind": self.kind, "target": self.target,
             "inputs": list(self.inputs), "input_lo": self.ranges.lo.tolist(),
-            "input_hi": self.ranges.hi.tolist(), "output_clip": list(self.output_clip),
+            "input_hi": self.ranges.hi.tolist(),
+            "output_clip": {k: list(v) for k, v in self.output_clip.items()},
             "outputs": {k: None if r is None else _regressor_to_dict(r)
                         for k, r in self.outputs.items()},
             "provenance": self.provenance,
@@ -126,12 +148,13 @@ class DriftModel:
             kind = str(doc["kind"])
             outputs = {str(k): None if v is None else _regressor_from_dict(kind, v)
                        for k, v in dict(doc["outputs"]).items()}
-            clip = tuple(float(v) for v in doc.get("output_clip", (0.5, 1.5)))
+            clip = {str(k): (float(v[0]), float(v[1]))
+                    for k, v in dict(doc.get("output_clip") or {}).items()}
             return cls(kind=kind, target=str(doc["target"]),
                        inputs=tuple(str(n) for n in doc["inputs"]),
                        ranges=InputRanges(np.array(doc["input_lo"], dtype=np.float64),
                                           np.array(doc["input_hi"], dtype=np.float64)),
-                       outputs=outputs, output_clip=(clip[0], clip[1]),
+                       outputs=outputs, output_clip=clip,
                        provenance=dict(doc.get("provenance") or {}))
         except ModelFileError as err:
             msg = f"{source}: {err}"
@@ -165,7 +188,7 @@ def _regressor_to_dict(r: Regressor) -> dict[str, Any]:
         return {"centres": r.centres.tolist(), "sigmas": r.sigmas.tolist(),
                 "consequents": r.consequents.tolist()}
     return {"centres": r.centres.tolist(), "sigmas": r.sigmas.tolist(),
-            "weights": r.weights.tolist(), "bias": r.bias}
+            "weights": r.weights.tolist(), "bias": r.bias, "n_inputs": r.n_inputs}
 
 
 def _regressor_from_dict(kind: str, d: Any) -> Regressor:
@@ -175,7 +198,7 @@ def _regressor_from_dict(kind: str, d: Any) -> Regressor:
                      np.array(d["consequents"], dtype=np.float64))
     if kind == "rbf":
         c = np.array(d["centres"], dtype=np.float64)
-        return Rbf(c.reshape(-1, c.shape[-1]) if c.size else c.reshape(0, 2),
+        return Rbf(c if c.ndim == 2 else c.reshape(0, int(d.get("n_inputs", 2))),
                    np.array(d["sigmas"], dtype=np.float64),
                    np.array(d["weights"], dtype=np.float64), float(d["bias"]))
     msg = f"model kind {kind!r} is not one of {KINDS}"

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
-from mario_drift.anfis import TrainingHistory, rmse
+from mario_drift.anfis import TRAINING_BLAS_THREADS, TrainingHistory, rmse
 from mario_drift.errors import TrainingError
 
 
@@ -58,6 +59,13 @@ class Rbf:
         """Eq 7.12: (N, m) activations of inputs ``x`` (N, n_inputs)."""
         d2 = np.sum((x[:, None, :] - self.centres[None]) ** 2, axis=2)
         return np.exp(-0.5 * d2 / self.sigmas[None] ** 2)
+
+    def predict_one(self, u: NDArray[np.float64]) -> float:
+        """Eqs 7.12-7.13 for one input vector ``u`` (n_inputs,)."""
+        if self.centres.shape[0] == 0:
+            return self.bias
+        d2 = np.sum((self.centres - u) ** 2, axis=1)
+        return float(np.exp(-0.5 * d2 / self.sigmas**2) @ self.weights) + self.bias
 
     def predict(self, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """Eq 7.13: (N,) outputs."""
@@ -99,6 +107,16 @@ def train_rbf(x: NDArray[np.float64], y: NDArray[np.float64],
     if spread <= 0 or max_neurons < 1:
         msg = f"RBF spread must be > 0 and max_neurons >= 1, got {spread}, {max_neurons}"
         raise TrainingError(msg)
+    with threadpool_limits(limits=TRAINING_BLAS_THREADS, user_api="blas"):
+        return _train_rbf(x, y, x_val, y_val, spread, max_neurons, goal, patience, ridge,
+                          on_neuron)
+
+
+def _train_rbf(x: NDArray[np.float64], y: NDArray[np.float64],
+               x_val: NDArray[np.float64] | None, y_val: NDArray[np.float64] | None,
+               spread: float, max_neurons: int, goal: float, patience: int, ridge: float,
+               on_neuron: Callable[[int, float, float | None], None] | None
+               ) -> tuple[Rbf, TrainingHistory]:
     has_val = x_val is not None and y_val is not None and len(y_val) > 0
     net = Rbf(np.zeros((0, x.shape[1])), np.zeros(0), np.zeros(0), float(np.mean(y)))
     hist = TrainingHistory()

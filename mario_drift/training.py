@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from mario_drift.anfis import Anfis, TrainingHistory, rmse, train_hybrid
-from mario_drift.dataset import DEFAULT_TARGET_CLIP, InputRanges, Samples
+from mario_drift.dataset import InputRanges, Samples
 from mario_drift.errors import TrainingError
 from mario_drift.model import OUTPUTS, DriftModel, Regressor
 from mario_drift.rbf import train_rbf
@@ -27,7 +27,6 @@ class TrainOptions:
     patience: int = 25
     rbf_spread: float = 0.15
     rbf_max_neurons: int = 60
-    output_clip: tuple[float, float] = DEFAULT_TARGET_CLIP
 
 
 @dataclass
@@ -57,6 +56,7 @@ def train_model(kind: str, target: str, inputs: tuple[str, ...], train: dict[str
         raise TrainingError(msg)
     ranges = InputRanges.of(np.vstack(all_x))
     outputs: dict[str, Regressor | None] = {}
+    clip: dict[str, tuple[float, float]] = {}
     res = TrainResult(model=None)  # type: ignore[arg-type]
     for key in keys:
         tr = train.get(key)
@@ -83,6 +83,7 @@ def train_model(kind: str, target: str, inputs: tuple[str, ...], train: dict[str
             msg = f"unknown model kind {kind!r}; expected anfis or rbf"
             raise TrainingError(msg)
         outputs[key] = reg
+        clip[key] = (float(np.min(tr.y)), float(np.max(tr.y)))
         res.histories[key] = hist
         row = {"train_rmse": rmse(reg.predict(u), tr.y), "train_samples": float(len(tr)),
                "constant_rmse": float(np.std(tr.y))}
@@ -92,5 +93,5 @@ def train_model(kind: str, target: str, inputs: tuple[str, ...], train: dict[str
         res.rmse[key] = row
     prov = dict(provenance or {})
     prov["rmse"] = res.rmse
-    res.model = DriftModel(kind, target, tuple(inputs), ranges, outputs, opt.output_clip, prov)
+    res.model = DriftModel(kind, target, tuple(inputs), ranges, outputs, clip, prov)
     return res

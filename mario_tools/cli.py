@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "replay": ("mario_tools.bag.replay", "publish a bag with its original timing and /clock"),
     "eval": ("mario_tools.evaluate", "evaluate every estimate in a bag against ground truth"),
     "vo-eval": ("mario_tools.vo_eval", "run stereo VO on a KITTI-layout folder and score it"),
+    "train-drift": ("mario_tools.train_drift", "train the VO drift corrector (ANFIS / RBF)"),
 }
 
 # group -> {name -> (module, one-line help)}
@@ -34,6 +35,7 @@ GROUPS: dict[str, dict[str, tuple[str, str]]] = {
         "fusion": ("mario_tools.bench.fusion", "microseconds per EKF predict + update"),
         "replay": ("mario_tools.bench.replay", "messages per second through bag replay"),
         "teleop": ("mario_teleop.closed_loop", "route follower closed loop: cross-track, µs/step"),
+        "drift": ("mario_tools.bench.drift", "microseconds per drift-corrected VO frame"),
     },
     "plot": {
         "singularity": ("mario_tools.plots.singularity", "thesis Figs 5.4, 5.6, 5.7"),

@@ -15,6 +15,7 @@ NODES: dict[str, str] = {
     "route": "mario_teleop.route_node",     # route follower -> /cmd_vel
     "vo": "mario_vo.vo_node",               # stereo -> /vo/odom + /vo/quality
     "fusion": "mario_fusion.fusion_node",   # sources -> /odometry/filtered
+    "drift": "mario_drift.drift_node",      # /vo/odom + /vo/quality -> /vo/odom_corrected
 }
 
 

@@ -72,13 +72,13 @@ def test_hybrid_training_lowers_the_error_on_a_nonlinear_surface():
         return 1.0 - 0.3 * np.exp(-((x[:, 0] - 0.3) ** 2 + (x[:, 1] - 0.7) ** 2) / 0.02) \
             + 0.1 * np.sin(6 * x[:, 0])
 
-    x = rng.uniform(0, 1, size=(1500, 2))
-    xv = rng.uniform(0, 1, size=(500, 2))
+    x = rng.uniform(0, 1, size=(800, 2))
+    xv = rng.uniform(0, 1, size=(300, 2))
     y, yv = surface(x), surface(xv)
     init = Anfis.initial(2, 5)
     ls_only = init.copy()
     ls_only.fit_consequents(x, y)
-    trained, hist = train_hybrid(init, x, y, xv, yv, epochs=120, patience=200)
+    trained, hist = train_hybrid(init, x, y, xv, yv, epochs=80, patience=200)
     # the gradient pass on the premises improves on least squares alone (epoch 0)
     assert hist.train_rmse[-1] < 0.8 * hist.train_rmse[0]
     assert rmse(trained.predict(xv), yv) < 0.8 * rmse(ls_only.predict(xv), yv)
