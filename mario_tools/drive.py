@@ -47,6 +47,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-dir", default=None, help="keep node logs here")
     parser.add_argument("--timeout", type=float, default=None, help="wall-clock limit, s")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    from mario_tools.drift_drive import add_drive_arguments
+
+    add_drive_arguments(parser)
 
 
 def _world_for(route: str, world: str | None) -> str:
@@ -121,7 +124,13 @@ def run(args: argparse.Namespace) -> int:
         enable.append("fusion")
     except (SystemExit, ImportError) as err:
         progress(f"mario drive: fusion off ({err})")
-    spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=enable)
+    from mario_tools.drift_drive import drive_nodes
+
+    drift_overrides, drift_on, drift_off = drive_nodes(args, camera)
+    overrides.update(drift_overrides)
+    enable += drift_on
+    spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=enable,
+                                    disable=drift_off)
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="mario-drive-"))
     progress(f"mario drive: route {args.route} at {args.speed} m/s in the {world} world, "
              f"camera {args.camera}; logs in {log_dir}")
@@ -204,7 +213,8 @@ def _human(result: dict[str, Any]) -> str:
              f"{result['distance_m']:.1f} m in {result['duration_s']:.1f} s sim "
              f"(real-time factor {result.get('sim_rtf') or math.nan:.1f})"]
     for key, label in (("wheel_odom", "wheel odometry"), ("vo", "stereo VO"),
-                       ("vo_corrected", "corrected VO"), ("fused", "EKF fusion")):
+                       ("vo_corrected", "corrected VO"),
+                       ("vo_corrected_filtered", "corrected+EKF"), ("fused", "EKF fusion")):
         d = result.get(key)
         if isinstance(d, dict) and "rmse_2d_m" in d:
             lines.append(f"  {label:<15} 2-D drift {d['rmse_2d_m']:.3f} m "

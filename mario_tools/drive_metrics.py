@@ -80,7 +80,7 @@ def summarise(record: DriveRecord, wall_s: float) -> dict[str, object]:
         "sim_rtf": duration / wall_s if wall_s > 0 else None,
     }
     names = {"/wheel/odom": "wheel_odom", "/vo/odom": "vo", "/vo/odom_corrected": "vo_corrected",
-             "/odometry/filtered": "fused"}
+             "/vo/odom_filtered": "vo_corrected_filtered", "/odometry/filtered": "fused"}
     for topic, key in names.items():
         est = record.estimates.get(topic)
         if est is None or len(est) < 2:

@@ -29,7 +29,8 @@ from mario_tools.metrics import Trajectory
 _RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
-ESTIMATE_TOPICS = ("/wheel/odom", "/vo/odom", "/vo/odom_corrected", "/odometry/filtered")
+ESTIMATE_TOPICS = ("/wheel/odom", "/vo/odom", "/vo/odom_corrected", "/vo/odom_filtered",
+                   "/odometry/filtered")
 RECORD_TOPICS = {
     "/ground_truth/odom": "nav_msgs/msg/Odometry", "/wheel/odom": "nav_msgs/msg/Odometry",
     "/vo/odom": "nav_msgs/msg/Odometry", "/vo/odom_corrected": "nav_msgs/msg/Odometry",
@@ -38,6 +39,8 @@ RECORD_TOPICS = {
     "/joint_states": "sensor_msgs/msg/JointState", "/joint_commands": "sensor_msgs/msg/JointState",
     "/imu/data": "sensor_msgs/msg/Imu", "/gps/fix": "sensor_msgs/msg/NavSatFix",
     "/vo/quality": "diagnostic_msgs/msg/DiagnosticStatus",
+    "/vo/odom_filtered": "nav_msgs/msg/Odometry",
+    "/vo/drift_status": "diagnostic_msgs/msg/DiagnosticStatus",
     "/base/icr": "geometry_msgs/msg/PointStamped",
     "/base/icr_corrected": "geometry_msgs/msg/PointStamped",
     "/stereo/left/image_rect": "sensor_msgs/msg/Image",

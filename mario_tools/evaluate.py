@@ -5,7 +5,8 @@
   mario eval drive1 --cases              # + the Table 8.1 fusion configurations, offline
 
 Per estimate (/wheel/odom -> wheel_odom, /vo/odom -> vo, /vo/odom_corrected ->
-vo_corrected, /odometry/filtered -> fused, any other nav_msgs/Odometry by its name):
+vo_corrected, /vo/odom_filtered -> vo_corrected_filtered, /odometry/filtered -> fused, any
+other nav_msgs/Odometry by its name):
 average drift as RMSE over samples, 2-D and 3-D (eq 6.6), its % of the ground-truth
 path length, max drift; evo-style ATE unaligned and SE(3)-aligned (Umeyama), RPE over
 about one second, and the KITTI segment metric (lengths scaled down for short paths).
@@ -34,6 +35,7 @@ KNOWN_ESTIMATES: dict[str, str] = {
     "/wheel/odom": "wheel_odom",
     "/vo/odom": "vo",
     "/vo/odom_corrected": "vo_corrected",
+    "/vo/odom_filtered": "vo_corrected_filtered",
     "/odometry/filtered": "fused",
 }
 #: Seconds between the poses an RPE pair compares.

@@ -17,6 +17,8 @@ nodes:
   teleop: {node: teleop, name: teleop_twist_joy_node, params_file: mario_teleop/config/teleop.yaml, enabled: false}
   vo:     {node: vo, enabled: false}
   fusion: {node: fusion, params_file: mario_fusion/config/wo_imu.yaml, enabled: false}  # thesis case C
+  drift:  {node: drift}   # /vo/odom + /vo/quality -> /vo/odom_corrected (shipped default model)
+  vo_smoother: {node: fusion, name: vo_smoother, params_file: mario_fusion/config/svo_filtered.yaml, enabled: false}  # SVO_ANFIS-Filtered
   foxglove: {module: mario_tools.viz_node, enabled: false}  # live view on ws://127.0.0.1:8765
 # --viz: the Foxglove live view, the twin at wall-clock pace (watchable) with its stereo pair
 # rendered so the view has images to show.

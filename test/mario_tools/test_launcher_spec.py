@@ -259,12 +259,12 @@ def test_the_launcher_core_imports_no_rclpy():
 # ---- the packaged graphs ---------------------------------------------------------------------
 
 
-def test_sim_graph_is_the_twin_and_base_on_a_private_localhost_domain():
+def test_sim_graph_is_the_twin_base_and_drift_corrector_on_a_private_localhost_domain():
     spec = LaunchSpec.from_yaml(lm.resolve_launch_file("sim"))
     assert spec.graph == "sim"
     assert spec.domain_id is None
     assert spec.discovery == "LOCALHOST"
-    assert [n.key for n in spec.nodes] == ["twin", "base"]
+    assert [n.key for n in spec.nodes] == ["twin", "base", "drift"]
     for node in spec.nodes:
         assert node.params["use_sim_time"] is True
     assert spec.node("twin").params["world"] == "orchard"
