@@ -27,6 +27,9 @@ class TrainOptions:
     patience: int = 25
     rbf_spread: float = 0.15
     rbf_max_neurons: int = 60
+    #: λ of the consequents' least squares: rules the data hardly fire stay near 0 instead of
+    #: fitting noise (validation RMSE 0.20 -> 0.04 on the ideal-twin drives, docs/drift.md)
+    anfis_ridge: float = 1e-3
 
 
 @dataclass
@@ -74,7 +77,8 @@ def train_model(kind: str, target: str, inputs: tuple[str, ...], train: dict[str
         if kind == "anfis":
             init = Anfis.initial(len(inputs), opt.n_mfs)
             reg, hist = train_hybrid(init, u, tr.y, uv, yv, epochs=opt.epochs,
-                                     patience=opt.patience, on_epoch=cb)
+                                     patience=opt.patience, ridge=opt.anfis_ridge,
+                                     on_epoch=cb)
             res.initial[key] = init
         elif kind == "rbf":
             reg, hist = train_rbf(u, tr.y, uv, yv, spread=opt.rbf_spread,

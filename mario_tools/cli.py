@@ -24,6 +24,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "eval": ("mario_tools.evaluate", "evaluate every estimate in a bag against ground truth"),
     "vo-eval": ("mario_tools.vo_eval", "run stereo VO on a KITTI-layout folder and score it"),
     "train-drift": ("mario_tools.train_drift", "train the VO drift corrector (ANFIS / RBF)"),
+    "eval-drift": ("mario_tools.drift_eval", "score a drift model on drives (Table 7.3)"),
 }
 
 # group -> {name -> (module, one-line help)}

@@ -7,6 +7,7 @@ thesis's fusion cases), with the same arithmetic the corrector node runs.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -69,8 +70,9 @@ def _float(text: str) -> float:
         return math.nan
 
 
+@functools.lru_cache(maxsize=16)
 def read_drive(path: str | Path) -> DriveLog:
-    """Read a recorded drive (raises BagError / EvalError with the bag's name)."""
+    """Read a recorded drive (raises BagError / EvalError with the bag's name); cached."""
     from mario_tools.bag.reader import BagReader
     from mario_tools.evaluate import EvalError, trajectories_from_bag
 
@@ -142,19 +144,25 @@ def _track_records(track: Trajectory, sensor: str, template: list[Any]) -> list[
     return recs
 
 
+@functools.lru_cache(maxsize=16)
+def _bag_records(path: str | Path, config: str) -> tuple[Any, ...]:
+    from mario_fusion.bag_records import records_from_bag
+
+    return tuple(records_from_bag(path, _fusion_config(config)))
+
+
 def _sorted(records: list[Any]) -> list[Any]:
     return sorted(records, key=lambda r: r.received_s if r.received_s is not None else r.stamp_s)
 
 
 def filtered_trajectory(log_path: str | Path, corrected: Trajectory) -> Trajectory:
     """SVO_ANFIS-Filtered: the svo_filtered.yaml EKF stage run over the corrected VO."""
-    from mario_fusion.bag_records import records_from_bag
     from mario_fusion.offline import run_filter
     from mario_tools.evaluate import trajectory_from_states
 
     cfg = _fusion_config("svo_filtered")
-    vo_cfg = _fusion_config("svo_wo_imu")  # reads /vo/odom as odom0: the raw records' template
-    tpl = [r for r in records_from_bag(log_path, vo_cfg) if r.sensor == "odom0"]
+    # svo_wo_imu reads /vo/odom as odom0: the raw VO records are the template
+    tpl = [r for r in _bag_records(str(log_path), "svo_wo_imu") if r.sensor == "odom0"]
     recs = _sorted(_track_records(corrected, "odom0", tpl))
     t_s, states, _ = run_filter(cfg, recs)
     return trajectory_from_states(t_s, states)
@@ -164,12 +172,11 @@ def fused_trajectory(log_path: str | Path, vo_track: Trajectory | None,
                      config: str = "svo_wo_imu") -> Trajectory:
     """The SVO + WO + IMU EKF (Table 8.1 case D) with odom0 taken from ``vo_track``
     (None: the bag's own /vo/odom)."""
-    from mario_fusion.bag_records import records_from_bag
     from mario_fusion.offline import run_filter
     from mario_tools.evaluate import trajectory_from_states
 
     cfg = _fusion_config(config)
-    recs = list(records_from_bag(log_path, cfg))
+    recs = list(_bag_records(str(log_path), config))
     if vo_track is not None:
         recs = _sorted(_vo_replaced(recs, "odom0", vo_track))
     t_s, states, _ = run_filter(cfg, recs)
