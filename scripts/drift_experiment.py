@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from mario_drift.dataset import THESIS_INPUTS
+from mario_drift.model import load_model
 from mario_drift.training import TrainOptions, train_model
 from mario_tools.drift_eval import evaluate_bag
 from mario_tools.output import _clean, progress
@@ -35,6 +36,8 @@ def main() -> int:
     p.add_argument("--out", required=True)
     p.add_argument("--cases", action="store_true", help="also the Table 8.1 fusion chains")
     p.add_argument("--inputs", default=",".join(THESIS_INPUTS))
+    p.add_argument("--models", default=None, metavar="DIR",
+                   help="score the models an earlier run wrote into DIR instead of training")
     a = p.parse_args()
     overlap = {Path(b).name for b in a.train} & {Path(b).name for b in a.test}
     if overlap:
@@ -50,20 +53,28 @@ def main() -> int:
           f"{', '.join(Path(b).name for b in a.val) or 'none'}; inputs: {', '.join(inputs)}.",
           ""]
     for target in TARGETS:
-        train, _ = load_samples(a.train, target, inputs)
-        val, _ = load_samples(a.val, target, inputs) if a.val else ({}, {})
+        if a.models:
+            train, val = {}, {}
+        else:
+            train, _ = load_samples(a.train, target, inputs)
+            val, _ = load_samples(a.val, target, inputs) if a.val else ({}, {})
         for kind in KINDS:
             name = f"{kind}_{target}"
-            progress(f"training {name}")
-            res = train_model(kind, target, inputs, train, val, TrainOptions(),
-                              {"command": "scripts/drift_experiment.py " + " ".join(sys.argv[1:]),
-                               "samples": int(sum(len(v) for v in train.values()))})
-            res.model.save(out / f"{name}.json")
-            entry = {"rmse": res.rmse, "drives": {}}
-            md += [f"## {name}", "", "```", rmse_table(res.rmse, kind), "```", ""]
+            if a.models:
+                model = load_model(Path(a.models) / f"{name}.json")
+                rmse = model.provenance.get("rmse", {})
+            else:
+                progress(f"training {name}")
+                res = train_model(kind, target, inputs, train, val, TrainOptions(), {
+                    "command": "scripts/drift_experiment.py " + " ".join(sys.argv[1:]),
+                    "samples": int(sum(len(v) for v in train.values()))})
+                res.model.save(out / f"{name}.json")
+                model, rmse = res.model, res.rmse
+            entry = {"rmse": rmse, "drives": {}}
+            md += [f"## {name}", "", "```", rmse_table(rmse, kind), "```", ""]
             for b in a.test:
                 progress(f"  {name} on {b}")
-                entry["drives"][Path(b).name] = evaluate_bag(res.model, b, True, a.cases)
+                entry["drives"][Path(b).name] = evaluate_bag(model, b, True, a.cases)
             results["models"][name] = entry
     md += table_7_3(results, a.cases)
     (out / "table.md").write_text("\n".join(md) + "\n", encoding="utf8")
