@@ -17,6 +17,7 @@ NODES: dict[str, str] = {
     "vo": "mario_vo.vo_node",               # stereo -> /vo/odom + /vo/quality
     "fusion": "mario_fusion.fusion_node",   # sources -> /odometry/filtered
     "navsat": "mario_fusion.navsat_node",   # /gps/fix + /imu + /odometry/filtered -> /odometry/gps
+    "drift": "mario_drift.drift_node",      # /vo/odom + /vo/quality -> /vo/odom_corrected
 }
 
 
