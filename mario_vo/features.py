@@ -12,6 +12,8 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from mario_vo import kernels
+
 #: libviso2's 5x5 blob filter (filter::blob5x5).
 BLOB_5X5 = np.array([[-1, -1, -1, -1, -1],
                      [-1, +1, +1, +1, -1],
@@ -59,21 +61,10 @@ class Features:
 
 def _nms(resp: NDArray[np.float32], n: int, tau: float
          ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
-    """Local maxima above tau and minima below -tau in a (2n+1)^2 window: rows, cols, is_max."""
-    kernel = np.ones((2 * n + 1, 2 * n + 1), np.uint8)
-    dil = cv2.dilate(resp, kernel)
-    ero = cv2.erode(resp, kernel)
-    h, w = resp.shape
-    inner = np.zeros_like(resp, dtype=bool)
-    inner[BORDER_PX:h - BORDER_PX, BORDER_PX:w - BORDER_PX] = True
-    is_max = (resp >= dil) & (resp > tau) & inner
-    is_min = (resp <= ero) & (resp < -tau) & inner
-    r1, c1 = np.nonzero(is_max)
-    r0, c0 = np.nonzero(is_min)
-    rows = np.concatenate([r0, r1])
-    cols = np.concatenate([c0, c1])
-    flag = np.concatenate([np.zeros(len(r0), bool), np.ones(len(r1), bool)])
-    return rows, cols, flag
+    """Local maxima above tau and minima below -tau in a (2n+1)^2 window: rows, cols, is_max
+    (a compiled scan: the dilate/erode version spent most of its time on whole-image masks)."""
+    return kernels.nms(np.ascontiguousarray(resp, dtype=np.float32), int(n), float(tau),
+                       BORDER_PX)
 
 
 def _subpixel(resp: NDArray[np.float32], rows: NDArray[np.int64], cols: NDArray[np.int64]
@@ -127,13 +118,11 @@ def detect(img: NDArray[np.uint8], nms_n: int, nms_tau: float,
     sub_u = np.concatenate([du_b, du_c])
     sub_v = np.concatenate([dv_b, dv_c])
     du_img, dv_img = sobel_images(work)
-    rr = rows[:, None] + _OFFSETS[None, :, 1]
-    cc_ = cols[:, None] + _OFFSETS[None, :, 0]
-    desc = np.concatenate([du_img[rr, cc_], dv_img[rr, cc_]], axis=1)
+    desc = kernels.descriptors(du_img, dv_img, rows, cols, _OFFSETS)
     if half_resolution:
         # pyrDown keeps the even full-resolution pixels: half (i) is full (2 i)
         uv = np.stack([2.0 * (cols + sub_u), 2.0 * (rows + sub_v)], axis=1)
     else:
         uv = np.stack([cols + sub_u, rows + sub_v], axis=1)
     return Features(uv=uv, cls=cls, response=response.astype(np.float32),
-                    desc=desc.astype(np.int16), grid_uv=np.stack([cols, rows], axis=1))
+                    desc=desc, grid_uv=np.stack([cols, rows], axis=1))

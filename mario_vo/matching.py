@@ -15,10 +15,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mario_vo import kernels
 from mario_vo.features import Features
 
 IntArray = NDArray[np.int64]
-_IDX_BITS = 40   # SAD (< 2^13) above, the candidate-pair index below
 
 
 def _expand(start: IntArray, end: IntArray, owner: IntArray) -> tuple[IntArray, IntArray]:
@@ -56,42 +56,11 @@ def match_windows(src: Features, src_idx: IntArray, dst: Features,
     order = np.argsort(d_key, kind="stable")
     keys = d_key[order]
     sorted_dst = cand[order]
-    s_cls = src.cls[src_idx]
-    r0 = np.clip(lo_v // cell_h, 0, nrows - 1)
-    r1 = np.clip(hi_v // cell_h, 0, nrows - 1)
-    c0 = np.clip(lo_u // cell_w, 0, ncols - 1)
-    c1 = np.clip(hi_u // cell_w, 0, ncols - 1)
-    valid = (hi_v >= 0) & (hi_u >= 0) & (lo_u <= hi_u) & (lo_v <= hi_v)
-    owners = []
-    positions = []
-    rows_span = int((r1 - r0).max()) + 1 if n else 0
-    local = np.arange(n, dtype=np.int64)
-    for k in range(rows_span):
-        row = r0 + k
-        ok = valid & (row <= r1)
-        base = (s_cls * nrows + row) * ncols
-        start = np.searchsorted(keys, base + c0, side="left")
-        end = np.searchsorted(keys, base + c1, side="right")
-        own, pos = _expand(start[ok], end[ok], local[ok])
-        owners.append(own)
-        positions.append(pos)
-    own = np.concatenate(owners)
-    if len(own) == 0:
-        return out
-    dst_sel = sorted_dst[np.concatenate(positions)]
-    duv = dst.grid_uv[dst_sel]
-    inside = ((duv[:, 0] >= lo_u[own]) & (duv[:, 0] <= hi_u[own])
-              & (duv[:, 1] >= lo_v[own]) & (duv[:, 1] <= hi_v[own]))
-    own, dst_sel = own[inside], dst_sel[inside]
-    if len(own) == 0:
-        return out
-    sad = np.abs(src.desc[src_idx[own]] - dst.desc[dst_sel]).sum(axis=1, dtype=np.int64)
-    combined = (sad << _IDX_BITS) | np.arange(len(own), dtype=np.int64)
-    best = np.full(n, np.iinfo(np.int64).max, np.int64)
-    np.minimum.at(best, own, combined)
-    hit = best != np.iinfo(np.int64).max
-    out[hit] = dst_sel[best[hit] & ((1 << _IDX_BITS) - 1)]
-    return out
+    return kernels.match_windows(src.desc, src.cls, np.ascontiguousarray(src_idx, np.int64),
+                                 *(np.ascontiguousarray(x, np.int64)
+                                   for x in (lo_u, hi_u, lo_v, hi_v)),
+                                 np.ascontiguousarray(keys), np.ascontiguousarray(sorted_dst),
+                                 dst.grid_uv, dst.desc, nrows, ncols, cell_w, cell_h)
 
 
 def stereo_windows(src: Features, src_idx: IntArray, max_disp: int, tol: int,

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from mario_vo import kernels
 from mario_vo.camera import StereoCamera
 from mario_vo.geometry import make_transform, skew, so3_exp
 
@@ -135,20 +136,22 @@ def estimate_motion(cam: StereoCamera, X_prev: Array, obs_cur: Array, *, ransac_
     if T_init is not None:
         R0[h // 2:] = T_init[:3, :3]
         t0[h // 2:] = T_init[:3, 3]
-    R, t = gauss_newton(cam, X_prev[draws], obs_cur[draws], w[draws], R0, t0, ransac_gn_iters)
-    sq = _residual_sq(cam, R, t, X_prev, obs_cur)
     thr2 = inlier_threshold_px**2
-    counts = np.sum(sq < thr2, axis=1)
-    finite = np.all(np.isfinite(R.reshape(h, -1)), axis=1) & np.all(np.isfinite(t), axis=1)
-    counts[~finite] = -1
+    X_c = np.ascontiguousarray(X_prev, np.float64)
+    obs_c = np.ascontiguousarray(obs_cur, np.float64)
+    counts, R, t = kernels.ransac_hypotheses(cam.f_px, cam.cu_px, cam.cv_px, cam.baseline_m,
+                                             X_c, obs_c, np.ascontiguousarray(w, np.float64),
+                                             np.ascontiguousarray(draws, np.int64), R0, t0,
+                                             ransac_gn_iters, thr2)
     best = int(np.argmax(counts))
     if counts[best] < min_inliers:
         return fail
-    inl = sq[best] < thr2
     Rb, tb = R[best:best + 1], t[best:best + 1]
+    inl = _residual_sq(cam, Rb, tb, X_prev, obs_cur)[0] < thr2
     for _ in range(2):
-        Rb, tb = gauss_newton(cam, X_prev[inl][None], obs_cur[inl][None], w[inl][None],
-                              Rb, tb, gn_iters)
+        R1, t1 = kernels.gauss_newton_one(cam.f_px, cam.cu_px, cam.cv_px, cam.baseline_m,
+                                          X_c[inl], obs_c[inl], w[inl], Rb[0], tb[0], gn_iters)
+        Rb, tb = R1[None], t1[None]
         inl_new = _residual_sq(cam, Rb, tb, X_prev, obs_cur)[0] < thr2
         if inl_new.sum() < min_inliers:
             break

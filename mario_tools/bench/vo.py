@@ -36,6 +36,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default="auto", help="frame source when --frames is not given")
     parser.add_argument("-n", "--n-frames", type=int, default=30, help="frames per size")
     parser.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1)")
+    parser.add_argument("--kitti", type=Path, default=_KITTI, metavar="DIR",
+                        help="KITTI folder timed at its own size (key kitti_seq1; default "
+                             "../shared/data/kitti/KITTI_sequence_1, skipped when absent)")
+    parser.add_argument("--profile", action="store_true",
+                        help="also run cProfile (process CPU time) and report the per-stage "
+                             "split (key stages) and the top functions (key profile_top)")
 
 
 def _crop_resize(seq_root: Path, size: tuple[int, int], n: int) -> tuple[list, Any]:
@@ -131,6 +137,66 @@ def bench(frames: list, cam: Any) -> dict[str, Any]:
             "frames": len(wall), "failed": int(fails)}
 
 
+#: Pipeline stages as profiled functions: (stage, module file suffix, function name).
+_STAGES = (
+    ("features", "mario_vo/features.py", "detect"),
+    ("matching (circular)", "mario_vo/matching.py", "circular_match"),
+    ("outlier check + bucketing", "mario_vo/matching.py", "neighbour_consistent"),
+    ("outlier check + bucketing", "mario_vo/matching.py", "bucket"),
+    ("refinement", "mario_vo/odometry.py", "_refine"),
+    ("RANSAC hypotheses", "mario_vo/kernels.py", "ransac_hypotheses"),
+    ("RANSAC hypotheses", "mario_vo/motion.py", "gauss_newton"),
+    ("motion (all: RANSAC + final fit)", "mario_vo/motion.py", "estimate_motion"),
+    ("windowed refinement", "mario_vo/window.py", "refine_window"),
+    ("total (process)", "mario_vo/odometry.py", "process"),
+)
+
+
+def profile(frames: list, cam: Any, top: int = 15) -> dict[str, Any]:
+    """cProfile over the frames with process CPU time: ms per frame per stage, and the top
+    functions by own time (the excerpt quoted in docs/vo.md)."""
+    import cProfile
+    import io
+    import pstats
+
+    from mario_vo.odometry import StereoOdometry
+
+    vo = StereoOdometry(cam)
+    vo.process(*frames[0])
+    prof = cProfile.Profile(time.process_time)
+    prof.enable()
+    for left, right in frames[1:]:
+        vo.process(left, right)
+    prof.disable()
+    n = max(len(frames) - 1, 1)
+    stats = pstats.Stats(prof)
+    table: dict[str, float] = {}
+    for (file, _line, name), (_cc, _nc, _tt, ct, _callers) in stats.stats.items():
+        for stage, suffix, fn in _STAGES:
+            if name == fn and file.endswith(suffix):
+                table[stage] = table.get(stage, 0.0) + ct * 1e3 / n
+    if "motion (all: RANSAC + final fit)" in table:
+        table["final fit + covariance"] = (table["motion (all: RANSAC + final fit)"]
+                                           - table.get("RANSAC hypotheses", 0.0))
+    buf = io.StringIO()
+    pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(top)
+    lines = [ln for ln in buf.getvalue().splitlines() if ln.strip()]
+    return {"stages_ms_per_frame": table, "profile_top": lines[-(top + 1):]}
+
+
+def kitti_native(root: Path, n: int | None = None) -> tuple[list, Any]:
+    """All (or the first n) pairs of a KITTI folder at their own size."""
+    from mario_vo.kitti import load_sequence
+
+    seq = load_sequence(root)
+    frames = []
+    for k, pair in enumerate(seq.pairs()):
+        if n is not None and k >= n:
+            break
+        frames.append(pair)
+    return frames, seq.camera
+
+
 def run(args: argparse.Namespace) -> int:
     """Entry point of ``mario bench vo``."""
     import cv2
@@ -147,6 +213,17 @@ def run(args: argparse.Namespace) -> int:
                 return 1
             progress(f"bench vo: timing {len(frames)} {name} frames from {source}")
             result[name] = bench(frames, cam) | {"source": source}
+            if args.profile:
+                result[name] |= profile(frames, cam)
+        if args.kitti is not None and args.kitti.is_dir():
+            progress(f"bench vo: timing {args.kitti} at its own size")
+            frames, cam = kitti_native(args.kitti)
+            result["kitti_seq1"] = bench(frames, cam) | {
+                "source": str(args.kitti), "size": [cam.width, cam.height]}
+            if args.profile:
+                result["kitti_seq1"] |= profile(frames, cam)
+        else:
+            result["kitti_seq1"] = {"skipped": f"no KITTI folder at {args.kitti}"}
         result["rss_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         result["opencv_threads"] = cv2.getNumThreads()
     finally:

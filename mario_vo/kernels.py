@@ -1,0 +1,513 @@
+"""Compiled inner loops of the VO (numba, ``cache=True``): NMS, descriptors, windowed SAD
+matching, patch refinement and the RANSAC hypotheses' Gauss-Newton.
+
+The profile (docs/vo.md) showed these stages dominated by numpy temporaries and per-call
+overhead (candidate expansion of the window search, (K, 49, 49) patch stacks, (200, n, 4, 6)
+Jacobians); each kernel here is one pass over its data with the same arithmetic as the numpy
+code it replaced. Compiled code is cached in ``__pycache__`` (first call on a fresh machine
+compiles, a few seconds; :func:`warm_up` does it before the first frame).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+_MIN_Z_M = 1e-3
+
+
+@njit(cache=True, nogil=True)
+def _is_extremum(resp: NDArray[np.float32], r: int, c: int, n: int, sign: float) -> bool:
+    x = sign * resp[r, c]
+    for rr in range(r - n, r + n + 1):
+        for cc in range(c - n, c + n + 1):
+            if sign * resp[rr, cc] > x:
+                return False
+    return True
+
+
+@njit(cache=True, nogil=True)
+def nms(resp: NDArray[np.float32], n: int, tau: float, border: int
+        ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    """Local maxima (> tau, >= every neighbour) and minima (< -tau, <= every neighbour) in a
+    (2n+1)^2 window, border px kept free: rows, cols, is_max (minima first, row-major).
+
+    libviso2's block scheme: only the extremum of each (n+1)^2 block can be one of its window
+    (the block lies inside the window), so each block's max and min are checked, not every
+    pixel.
+    """
+    h, w = resp.shape
+    step = n + 1
+    cap = h * w
+    rmin = np.empty(cap, np.int64)
+    cmin = np.empty(cap, np.int64)
+    rmax = np.empty(cap, np.int64)
+    cmax = np.empty(cap, np.int64)
+    nmin = 0
+    nmax = 0
+    for r0 in range(border, h - border, step):
+        for c0 in range(border, w - border, step):
+            hi = -np.inf
+            lo = np.inf
+            hr = hc = lr = lc = -1
+            hi_tie = lo_tie = False
+            r_end = min(r0 + step, h - border)
+            c_end = min(c0 + step, w - border)
+            for r in range(r0, r_end):
+                for c in range(c0, c_end):
+                    x = resp[r, c]
+                    if x > hi:
+                        hi = x
+                        hr, hc = r, c
+                        hi_tie = False
+                    elif x == hi:
+                        hi_tie = True
+                    if x < lo:
+                        lo = x
+                        lr, lc = r, c
+                        lo_tie = False
+                    elif x == lo:
+                        lo_tie = True
+            # a plateau keeps every tied pixel that is an extremum of its window, as the
+            # dilate test did (detection stays shift-equivariant)
+            if hi > tau:
+                for r in range(hr, r_end):
+                    for c in range(c0, c_end):
+                        if (r == hr and c < hc) or resp[r, c] != hi:
+                            continue
+                        if _is_extremum(resp, r, c, n, 1.0):
+                            rmax[nmax] = r
+                            cmax[nmax] = c
+                            nmax += 1
+                        if not hi_tie:
+                            break
+                    if not hi_tie:
+                        break
+            if lo < -tau:
+                for r in range(lr, r_end):
+                    for c in range(c0, c_end):
+                        if (r == lr and c < lc) or resp[r, c] != lo:
+                            continue
+                        if _is_extremum(resp, r, c, n, -1.0):
+                            rmin[nmin] = r
+                            cmin[nmin] = c
+                            nmin += 1
+                        if not lo_tie:
+                            break
+                    if not lo_tie:
+                        break
+    rows = np.empty(nmin + nmax, np.int64)
+    cols = np.empty(nmin + nmax, np.int64)
+    flag = np.zeros(nmin + nmax, np.bool_)
+    rows[:nmin] = rmin[:nmin]
+    cols[:nmin] = cmin[:nmin]
+    rows[nmin:] = rmax[:nmax]
+    cols[nmin:] = cmax[:nmax]
+    flag[nmin:] = True
+    return rows, cols, flag
+
+
+@njit(cache=True, nogil=True)
+def descriptors(du: NDArray[np.int16], dv: NDArray[np.int16], rows: NDArray[np.int64],
+                cols: NDArray[np.int64], offsets: NDArray[np.int64]) -> NDArray[np.int16]:
+    """(N, 2K) descriptor: du then dv Sobel samples at the K (du, dv) offsets around each
+    feature."""
+    n = rows.shape[0]
+    k = offsets.shape[0]
+    out = np.empty((n, 2 * k), np.int16)
+    for i in range(n):
+        r = rows[i]
+        c = cols[i]
+        for j in range(k):
+            out[i, j] = du[r + offsets[j, 1], c + offsets[j, 0]]
+            out[i, k + j] = dv[r + offsets[j, 1], c + offsets[j, 0]]
+    return out
+
+
+@njit(cache=True, nogil=True)
+def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
+                  src_idx: NDArray[np.int64], lo_u: NDArray[np.int64], hi_u: NDArray[np.int64],
+                  lo_v: NDArray[np.int64], hi_v: NDArray[np.int64], keys: NDArray[np.int64],
+                  sorted_dst: NDArray[np.int64], dst_uv: NDArray[np.int64],
+                  dst_desc: NDArray[np.int16], nrows: int, ncols: int, cell_w: int,
+                  cell_h: int) -> NDArray[np.int64]:
+    """Best-SAD destination per source window (first minimum in grid-row, key order), -1 when
+    the window holds no candidate of the source's class. keys are the sorted destination keys
+    (class * nrows + row cell) * ncols + column cell."""
+    n = src_idx.shape[0]
+    nd = src_desc.shape[1]
+    out = np.full(n, -1, np.int64)
+    for i in range(n):
+        if hi_v[i] < 0 or hi_u[i] < 0 or lo_u[i] > hi_u[i] or lo_v[i] > hi_v[i]:
+            continue
+        r0 = min(max(lo_v[i] // cell_h, 0), nrows - 1)
+        r1 = min(max(hi_v[i] // cell_h, 0), nrows - 1)
+        c0 = min(max(lo_u[i] // cell_w, 0), ncols - 1)
+        c1 = min(max(hi_u[i] // cell_w, 0), ncols - 1)
+        s = src_idx[i]
+        best = 1 << 40
+        bj = -1
+        for row in range(r0, r1 + 1):
+            base = (src_cls[s] * nrows + row) * ncols
+            a = np.searchsorted(keys, base + c0)
+            b = np.searchsorted(keys, base + c1, side="right")
+            for p in range(a, b):
+                j = sorted_dst[p]
+                u = dst_uv[j, 0]
+                v = dst_uv[j, 1]
+                if u < lo_u[i] or u > hi_u[i] or v < lo_v[i] or v > hi_v[i]:
+                    continue
+                sad = 0
+                for k in range(nd):
+                    sad += abs(np.int64(src_desc[s, k]) - np.int64(dst_desc[j, k]))
+                if sad < best:
+                    best = sad
+                    bj = j
+        out[i] = bj
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _bilinear(img: NDArray[np.uint8], u: float, v: float) -> float:
+    u0 = math.floor(u)
+    v0 = math.floor(v)
+    fu = u - u0
+    fv = v - v0
+    a = img[v0, u0] * (1.0 - fu) + img[v0, u0 + 1] * fu
+    b = img[v0 + 1, u0] * (1.0 - fu) + img[v0 + 1, u0 + 1] * fu
+    return a * (1.0 - fv) + b * fv
+
+
+@njit(cache=True, nogil=True)
+def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArray[np.uint8],
+           dst_uv: NDArray[np.float64], half: int, search: int, lk_steps: int,
+           subpixel: bool) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Zero-mean SSD of the (2 half + 1)^2 source patch over +-search integer shifts, parabola
+    vertex, then lk_steps Lucas-Kanade steps with the source patch's gradients (refine.py)."""
+    m = src_uv.shape[0]
+    out = dst_uv.copy()
+    ok = np.zeros(m, np.bool_)
+    h, w = dst_img.shape
+    hs, ws = src_img.shape
+    margin = half + search + 2 * lk_steps + 2
+    side = 2 * half + 1
+    npx = side * side
+    ns = 2 * search + 1
+    src = np.empty(npx)
+    cost = np.empty((ns, ns))
+    gu = np.empty(npx)
+    gv = np.empty(npx)
+    for i in range(m):
+        du_i = int(np.rint(dst_uv[i, 0]))
+        dv_i = int(np.rint(dst_uv[i, 1]))
+        su = src_uv[i, 0]
+        sv = src_uv[i, 1]
+        if not (margin <= du_i < w - margin and margin <= dv_i < h - margin
+                and margin <= su < ws - margin and margin <= sv < hs - margin):
+            continue
+        mean = 0.0
+        for a in range(side):
+            for b in range(side):
+                x = float(src_img[sv - half + a, su - half + b])
+                src[a * side + b] = x
+                mean += x
+        mean /= npx
+        for k in range(npx):
+            src[k] -= mean
+        for sy in range(ns):
+            for sx in range(ns):
+                s_w = 0.0
+                s_ww = 0.0
+                s_ws = 0.0
+                r0 = dv_i - search + sy - half
+                c0 = du_i - search + sx - half
+                for a in range(side):
+                    for b in range(side):
+                        x = float(dst_img[r0 + a, c0 + b])
+                        s_w += x
+                        s_ww += x * x
+                        s_ws += x * src[a * side + b]
+                cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * s_ws
+        bv = 0
+        bu = 0
+        bc = cost[0, 0]
+        for sy in range(ns):
+            for sx in range(ns):
+                if cost[sy, sx] < bc:
+                    bc = cost[sy, sx]
+                    bv = sy
+                    bu = sx
+        if bu == 0 or bu == ns - 1 or bv == 0 or bv == ns - 1:
+            continue
+        c0_ = cost[bv, bu]
+        cl = cost[bv, bu - 1]
+        cr = cost[bv, bu + 1]
+        ct = cost[bv - 1, bu]
+        cb = cost[bv + 1, bu]
+        den_u = cl - 2 * c0_ + cr
+        den_v = ct - 2 * c0_ + cb
+        off_u = 0.0
+        off_v = 0.0
+        if subpixel:
+            if den_u > 1e-6:
+                off_u = min(max(0.5 * (cl - cr) / den_u, -0.5), 0.5)
+            if den_v > 1e-6:
+                off_v = min(max(0.5 * (ct - cb) / den_v, -0.5), 0.5)
+        pu = du_i + (bu - search) + off_u
+        pv = dv_i + (bv - search) + off_v
+        ok[i] = True
+        if subpixel and lk_steps > 0:
+            mgu = 0.0
+            mgv = 0.0
+            for a in range(side):
+                for b in range(side):
+                    r = sv - half + a
+                    c = su - half + b
+                    g1 = 0.5 * (float(src_img[r, c + 1]) - float(src_img[r, c - 1]))
+                    g2 = 0.5 * (float(src_img[r + 1, c]) - float(src_img[r - 1, c]))
+                    gu[a * side + b] = g1
+                    gv[a * side + b] = g2
+                    mgu += g1
+                    mgv += g2
+            mgu /= npx
+            mgv /= npx
+            aa = 0.0
+            bb = 0.0
+            cc = 0.0
+            for k in range(npx):
+                gu[k] -= mgu
+                gv[k] -= mgv
+                aa += gu[k] * gu[k]
+                bb += gu[k] * gv[k]
+                cc += gv[k] * gv[k]
+            det = aa * cc - bb * bb
+            if det > 1e-6 * max(aa * cc, 1e-12):
+                for _ in range(lk_steps):
+                    tm = 0.0
+                    t = src.copy()
+                    for a in range(side):
+                        for b in range(side):
+                            x = _bilinear(dst_img, pu + (b - half), pv + (a - half))
+                            t[a * side + b] = x
+                            tm += x
+                    tm /= npx
+                    eu = 0.0
+                    ev = 0.0
+                    for k in range(npx):
+                        r = src[k] - (t[k] - tm)
+                        eu += gu[k] * r
+                        ev += gv[k] * r
+                    st_u = (cc * eu - bb * ev) / det
+                    st_v = (aa * ev - bb * eu) / det
+                    if (math.isfinite(st_u) and math.isfinite(st_v) and abs(st_u) < 1.0
+                            and abs(st_v) < 1.0):
+                        pu += st_u
+                        pv += st_v
+        out[i, 0] = pu
+        out[i, 1] = pv
+    return out, ok
+
+
+@njit(cache=True, nogil=True)
+def _so3_exp(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
+    th = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if th < 1e-8:
+        a = 1.0
+        b = 0.5
+    else:
+        a = math.sin(th) / th
+        b = (1.0 - math.cos(th)) / (th * th)
+    K = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
+    return np.eye(3) + a * K + b * (K @ K)
+
+
+@njit(cache=True, nogil=True)
+def _solve6(A: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
+    """Gaussian elimination with partial pivoting on a 6x6 system (copies)."""
+    M = A.copy()
+    x = y.copy()
+    n = 6
+    for k in range(n):
+        p = k
+        for i in range(k + 1, n):
+            if abs(M[i, k]) > abs(M[p, k]):
+                p = i
+        if abs(M[p, k]) < 1e-300:
+            return x, False
+        if p != k:
+            for j in range(n):
+                tmp = M[k, j]
+                M[k, j] = M[p, j]
+                M[p, j] = tmp
+            tmp = x[k]
+            x[k] = x[p]
+            x[p] = tmp
+        for i in range(k + 1, n):
+            fct = M[i, k] / M[k, k]
+            for j in range(k, n):
+                M[i, j] -= fct * M[k, j]
+            x[i] -= fct * x[k]
+    for k in range(n - 1, -1, -1):
+        s = x[k]
+        for j in range(k + 1, n):
+            s -= M[k, j] * x[j]
+        x[k] = s / M[k, k]
+    return x, True
+
+
+@njit(cache=True, nogil=True)
+def gauss_newton_one(f: float, cu: float, cv: float, base: float, X: NDArray[np.float64],
+                     obs: NDArray[np.float64], w: NDArray[np.float64], R0: NDArray[np.float64],
+                     t0: NDArray[np.float64], iters: int
+                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Gauss-Newton on the weighted (u_l, v_l, u_r, v_r) residual of points X (n, 3) moved by
+    (R, t), left perturbation R <- exp(dw) R, t <- t + dt (motion.gauss_newton, one system)."""
+    R = R0.copy()
+    t = t0.copy()
+    n = X.shape[0]
+    wmax2 = 0.0
+    for i in range(n):
+        wmax2 = max(wmax2, w[i] * w[i])
+    damp = 1e-9 * (1.0 + wmax2)
+    J = np.empty((4, 6))
+    for _ in range(iters):
+        JtJ = np.zeros((6, 6))
+        Jtr = np.zeros(6)
+        for i in range(n):
+            qx = R[0, 0] * X[i, 0] + R[0, 1] * X[i, 1] + R[0, 2] * X[i, 2]
+            qy = R[1, 0] * X[i, 0] + R[1, 1] * X[i, 1] + R[1, 2] * X[i, 2]
+            qz = R[2, 0] * X[i, 0] + R[2, 1] * X[i, 1] + R[2, 2] * X[i, 2]
+            px = qx + t[0]
+            py = qy + t[1]
+            z = max(qz + t[2], _MIN_Z_M)
+            iz = 1.0 / z
+            r0 = obs[i, 0] - (f * px * iz + cu)
+            r1 = obs[i, 1] - (f * py * iz + cv)
+            r2 = obs[i, 2] - (f * (px - base) * iz + cu)
+            r3 = obs[i, 3] - (f * py * iz + cv)
+            # A (4x3) d(pixels)/dP; rows 0..3
+            a00 = f * iz
+            a02 = -f * px * iz * iz
+            a12 = -f * py * iz * iz
+            a22 = -f * (px - base) * iz * iz
+            # dP/dw = -[q]x, dP/dt = I
+            # -[q]x = [[0, qz, -qy], [-qz, 0, qx], [qy, -qx, 0]]
+            for row in range(4):
+                if row == 0:
+                    ax, ay, az = a00, 0.0, a02
+                elif row == 2:
+                    ax, ay, az = a00, 0.0, a22
+                else:
+                    ax, ay, az = 0.0, a00, a12
+                J[row, 0] = ay * (-qz) + az * qy
+                J[row, 1] = ax * qz + az * (-qx)
+                J[row, 2] = ax * (-qy) + ay * qx
+                J[row, 3] = ax
+                J[row, 4] = ay
+                J[row, 5] = az
+            wi = w[i]
+            w2 = wi * wi
+            rr = (r0, r1, r2, r3)
+            for row in range(4):
+                for a in range(6):
+                    ja = J[row, a] * w2
+                    Jtr[a] += ja * rr[row]
+                    for b in range(a, 6):
+                        JtJ[a, b] += ja * J[row, b]
+        for a in range(6):
+            JtJ[a, a] += damp
+            for b in range(a):
+                JtJ[a, b] = JtJ[b, a]
+        step, good = _solve6(JtJ, Jtr)
+        if not good:
+            break
+        big = 0.0
+        for a in range(6):
+            if not math.isfinite(step[a]):
+                step[a] = 0.0
+            big = max(big, abs(step[a]))
+        R = _so3_exp(step[0], step[1], step[2]) @ R
+        t[0] += step[3]
+        t[1] += step[4]
+        t[2] += step[5]
+        if big < 1e-8:
+            break
+    return R, t
+
+
+@njit(cache=True, nogil=True)
+def ransac_hypotheses(f: float, cu: float, cv: float, base: float, X: NDArray[np.float64],
+                      obs: NDArray[np.float64], w: NDArray[np.float64],
+                      draws: NDArray[np.int64], R0: NDArray[np.float64],
+                      t0: NDArray[np.float64], iters: int, thr2: float
+                      ) -> tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]:
+    """Per draw: Gauss-Newton on its 3 points from (R0[h], t0[h]), then the number of all n
+    points whose summed squared stereo residual is below thr2 (-1 for a non-finite solve)."""
+    h = draws.shape[0]
+    n = X.shape[0]
+    counts = np.zeros(h, np.int64)
+    Rs = np.empty((h, 3, 3))
+    ts = np.empty((h, 3))
+    Xd = np.empty((3, 3))
+    od = np.empty((3, 4))
+    wd = np.empty(3)
+    for k in range(h):
+        for j in range(3):
+            d = draws[k, j]
+            Xd[j] = X[d]
+            od[j] = obs[d]
+            wd[j] = w[d]
+        R, t = gauss_newton_one(f, cu, cv, base, Xd, od, wd, R0[k], t0[k], iters)
+        Rs[k] = R
+        ts[k] = t
+        finite = True
+        for a in range(3):
+            if not math.isfinite(t[a]):
+                finite = False
+            for b in range(3):
+                if not math.isfinite(R[a, b]):
+                    finite = False
+        if not finite:
+            counts[k] = -1
+            continue
+        c = 0
+        for i in range(n):
+            px = R[0, 0] * X[i, 0] + R[0, 1] * X[i, 1] + R[0, 2] * X[i, 2] + t[0]
+            py = R[1, 0] * X[i, 0] + R[1, 1] * X[i, 1] + R[1, 2] * X[i, 2] + t[1]
+            pz = R[2, 0] * X[i, 0] + R[2, 1] * X[i, 1] + R[2, 2] * X[i, 2] + t[2]
+            if pz <= _MIN_Z_M:
+                continue
+            iz = 1.0 / pz
+            e0 = obs[i, 0] - (f * px * iz + cu)
+            e1 = obs[i, 1] - (f * py * iz + cv)
+            e2 = obs[i, 2] - (f * (px - base) * iz + cu)
+            e3 = obs[i, 3] - (f * py * iz + cv)
+            if e0 * e0 + e1 * e1 + e2 * e2 + e3 * e3 < thr2:
+                c += 1
+        counts[k] = c
+    return counts, Rs, ts
+
+
+def warm_up() -> None:
+    """Compile (or load from the cache) every kernel on tiny inputs."""
+    img = np.zeros((40, 40), np.uint8)
+    img[::3, ::2] = 200
+    resp = img.astype(np.float32) - 100.0
+    rows, cols, _ = nms(resp, 2, 10.0, 8)
+    offs = np.zeros((2, 2), np.int64)
+    desc = descriptors(img.astype(np.int16), img.astype(np.int16), rows, cols, offs)
+    idx = np.arange(len(rows), dtype=np.int64)
+    uv = np.stack([cols, rows], axis=1)
+    z = np.zeros(len(rows), np.int64)
+    match_windows(desc, z, idx, uv[:, 0] - 2, uv[:, 0] + 2, uv[:, 1] - 2, uv[:, 1] + 2,
+                  np.sort(z), idx, uv, desc, 2, 2, 8, 8)
+    pts = np.array([[20, 20]], np.int64)
+    refine(img, pts, img, pts.astype(np.float64), 3, 3, 1, True)
+    X = np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 6.0], [0.0, 1.0, 7.0]])
+    obs = np.zeros((3, 4))
+    draws = np.array([[0, 1, 2]], np.int64)
+    ransac_hypotheses(500.0, 300.0, 200.0, 0.12, X, obs, np.ones(3), draws,
+                      np.eye(3)[None].copy(), np.zeros((1, 3)), 2, 4.0)
