@@ -29,6 +29,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="segment start spacing in frames (default 10, or 1 below 500 frames)")
     parser.add_argument("--half-resolution", choices=("on", "off"), default=None,
                         help="override the VoParams default")
+    parser.add_argument("--window", type=int, default=None, metavar="N",
+                        help="windowed refinement over the last N poses (0 = off; default: "
+                             "VoParams.window_size)")
     parser.add_argument("--threads", type=int, default=1,
                         help="OpenCV threads (default 1: the one-core figure)")
 
@@ -61,7 +64,8 @@ def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | Non
                 eps.append(res.reprojection_error_px)
     est = np.array(poses)
     result: dict[str, Any] = {
-        "dir": str(root), "frames": n, "image_size": [seq.camera.width, seq.camera.height],
+        "dir": str(root), "frames": n, "window_size": vo.params.window_size,
+        "image_size": [seq.camera.width, seq.camera.height],
         "failed_frames": len(fails), "failures": fails[:10],
         "ms_median": float(np.median(ms)) if ms else None,
         "ms_p95": float(np.percentile(ms, 95)) if ms else None,
@@ -133,17 +137,19 @@ def run(args: argparse.Namespace) -> int:
     """Entry point of ``mario vo-eval``."""
     import cv2
 
-    from mario_vo.errors import DatasetError, EvaluationError
+    from mario_vo.errors import DatasetError, EvaluationError, VoParamsError
 
     previous = cv2.getNumThreads()
     cv2.setNumThreads(max(1, args.threads))
     overrides: dict[str, Any] = {}
     if args.half_resolution is not None:
         overrides["half_resolution"] = args.half_resolution == "on"
+    if args.window is not None:
+        overrides["window_size"] = args.window
     progress(f"vo-eval: running stereo VO on {args.dir}")
     try:
         result, est, gt = evaluate_sequence(args.dir, args.max_frames, args.step, overrides)
-    except (DatasetError, EvaluationError) as err:
+    except (DatasetError, EvaluationError, VoParamsError) as err:
         progress(f"vo-eval: {err}")
         return 1
     finally:

@@ -160,16 +160,21 @@ def circular_match(pl: Features, pr: Features, cl: Features, cr: Features, *, ma
 
 
 def bucket(uv: NDArray[np.float64], bucket_w: int, bucket_h: int, max_per_bucket: int,
-           rng: np.random.Generator) -> IntArray:
+           rng: np.random.Generator, priority: NDArray[np.int64] | None = None) -> IntArray:
     """libviso2 bucketing: at most max_per_bucket matches per bucket_w x bucket_h cell, drawn at
-    random. uv: (M, 2) positions, px. Returns the kept indices (sorted)."""
+    random. uv: (M, 2) positions, px. priority (M,), optional: within a cell higher values are
+    kept first (the length of the feature track a match continues), ties at random. Returns the
+    kept indices (sorted)."""
     m = len(uv)
     if m == 0:
         return np.empty(0, np.int64)
     perm = rng.permutation(m)
     key = ((uv[perm, 1] // bucket_h).astype(np.int64) * 100_000
            + (uv[perm, 0] // bucket_w).astype(np.int64))
-    order = np.argsort(key, kind="stable")
+    if priority is None:
+        order = np.argsort(key, kind="stable")
+    else:
+        order = np.lexsort((-np.asarray(priority)[perm], key))
     k = key[order]
     start = np.ones(m, bool)
     start[1:] = k[1:] != k[:-1]

@@ -19,7 +19,13 @@ from numpy.typing import NDArray
 from mario_vo.camera import StereoCamera
 from mario_vo.errors import StereoImageError
 from mario_vo.features import Features, detect
-from mario_vo.geometry import chain_pose, project_stereo, reprojection_error, triangulate
+from mario_vo.geometry import (
+    chain_pose,
+    invert_transform,
+    project_stereo,
+    reprojection_error,
+    triangulate,
+)
 from mario_vo.matching import (
     IntArray,
     bucket,
@@ -30,6 +36,7 @@ from mario_vo.matching import (
 from mario_vo.motion import MotionEstimate, estimate_motion
 from mario_vo.params import VoParams
 from mario_vo.refine import refine_positions
+from mario_vo.window import SlidingWindow
 
 Array = NDArray[np.float64]
 
@@ -76,6 +83,20 @@ def to_gray(image: NDArray[np.uint8], encoding: str = "mono8") -> NDArray[np.uin
     raise StereoImageError(msg)
 
 
+@dataclass(frozen=True)
+class _Matches:
+    """Matches of one attempt: X (M, 3) previous points, obs (M, 4) current (u_l, v_l, u_r,
+    v_r), uv_pl / uv_pr (M, 2) previous views, idx_pl / idx_cl feature indices of the previous
+    and current left views."""
+
+    X: Array
+    obs: Array
+    uv_pl: Array
+    uv_pr: Array
+    idx_pl: IntArray
+    idx_cl: IntArray
+
+
 @dataclass
 class _Reference:
     cam: StereoCamera
@@ -98,6 +119,12 @@ class StereoOdometry:
         self._last_T: Array | None = None
         self._last_matches = 0
         self._rng = np.random.default_rng(self.params.seed)
+        self._fid = -1
+        p = self.params
+        self._window = (SlidingWindow(self.camera, size=p.window_size, iters=p.window_iters,
+                                      huber_px=p.window_huber_px,
+                                      drop_px=p.inlier_threshold_px, reweighting=p.reweighting)
+                        if p.window_size >= 3 else None)
 
     @property
     def has_reference(self) -> bool:
@@ -112,6 +139,9 @@ class StereoOdometry:
     def _fail(self, t0: float, reason: str, nl: int = 0, nr: int = 0, matches: int = 0
               ) -> FrameResult:
         self._last_T = None
+        if self._window is not None:
+            # the window restarts at this frame, anchored (fixed) at the unchanged pose
+            self._window.reset(self._fid, invert_transform(self.pose))
         return FrameResult(np.eye(4), self.pose.copy(), np.full((6, 6), np.nan), matches, 0,
                            0.0, float("nan"), (time.perf_counter() - t0) * 1e3, True, reason,
                            nl, nr)
@@ -126,9 +156,9 @@ class StereoOdometry:
 
     def _circle(self, ref: _Reference, cur: _Reference,
                 subsets: tuple[IntArray, IntArray, IntArray, IntArray] | None,
-                predict: Array | None) -> tuple[Array, Array, Array]:
-        """Circular matches -> checked, bucketed (previous points (M, 3), current obs (M, 4),
-        current left uv (M, 2))."""
+                predict: Array | None) -> _Matches:
+        """Circular matches -> checked, bucketed, refined (previous points (M, 3), current
+        obs (M, 4), the four views and the feature indices)."""
         p = self.params
         cam = ref.cam
         fl, fr = cur.left, cur.right
@@ -154,54 +184,65 @@ class StereoOdometry:
         quad = circular_match(ref.left, ref.right, fl, fr, max_disp=radius, tol=tol_g,
                               radius=radius, slack=slack_g, predict_right=predict_right,
                               subsets=subsets)
-        uv_pl = ref.left.uv[quad.prev_left]
+        idx_pl, idx_cl = quad.prev_left, quad.cur_left
+        uv_pl = ref.left.uv[idx_pl]
         uv_pr = ref.right.uv[quad.prev_right]
-        uv_cl = fl.uv[quad.cur_left]
+        uv_cl = fl.uv[idx_cl]
         uv_cr = fr.uv[quad.cur_right]
         tol = float(p.match_disp_tolerance)
         good = ((uv_pl[:, 0] - uv_pr[:, 0] >= p.min_disparity_px)
                 & (uv_cl[:, 0] - uv_cr[:, 0] >= p.min_disparity_px)
                 & (np.abs(uv_pl[:, 1] - uv_pr[:, 1]) <= tol)
                 & (np.abs(uv_cl[:, 1] - uv_cr[:, 1]) <= tol))
-        uv_pl, uv_pr, uv_cl, uv_cr = uv_pl[good], uv_pr[good], uv_cl[good], uv_cr[good]
+        sel = np.nonzero(good)[0]
         if subsets is None:
-            consistent = neighbour_consistent(uv_pl, uv_cl, uv_pl[:, 0] - uv_pr[:, 0],
-                                              uv_cl[:, 0] - uv_cr[:, 0], p.match_binsize // 2,
+            consistent = neighbour_consistent(uv_pl[sel], uv_cl[sel],
+                                              uv_pl[sel, 0] - uv_pr[sel, 0],
+                                              uv_cl[sel, 0] - uv_cr[sel, 0], p.match_binsize // 2,
                                               p.outlier_flow_tolerance, p.outlier_disp_tolerance)
-            uv_pl, uv_pr = uv_pl[consistent], uv_pr[consistent]
-            uv_cl, uv_cr = uv_cl[consistent], uv_cr[consistent]
-            keep = bucket(uv_pl, p.bucket_width, p.bucket_height, p.max_features, self._rng)
-            uv_pl, uv_pr, uv_cl, uv_cr = uv_pl[keep], uv_pr[keep], uv_cl[keep], uv_cr[keep]
-            if p.refinement > 0:
-                uv_pl, uv_pr, uv_cl, uv_cr = self._refine(ref, cur, uv_pl, uv_pr, uv_cl, uv_cr)
+            sel = sel[consistent]
+            priority = None
+            if self._window is not None:
+                # matches that continue a live track are kept first (long tracks)
+                priority = self._window.track_lengths(idx_pl[sel])
+            keep = bucket(uv_pl[sel], p.bucket_width, p.bucket_height, p.max_features,
+                          self._rng, priority=priority)
+            sel = sel[keep]
+        uv_pl, uv_pr, uv_cl, uv_cr = uv_pl[sel], uv_pr[sel], uv_cl[sel], uv_cr[sel]
+        idx_pl, idx_cl = idx_pl[sel], idx_cl[sel]
+        if subsets is None and p.refinement > 0:
+            uv_pl, uv_pr, uv_cl, uv_cr, ok = self._refine(ref, cur, uv_pl, uv_pr, uv_cl, uv_cr)
+            idx_pl, idx_cl = idx_pl[ok], idx_cl[ok]
         X = triangulate(cam, uv_pl[:, 0], uv_pl[:, 1], uv_pr[:, 0])
         obs = np.column_stack([uv_cl[:, 0], uv_cl[:, 1], uv_cr[:, 0], uv_cr[:, 1]])
-        return X, obs, uv_cl
+        return _Matches(X, obs, uv_pl, uv_pr, idx_pl, idx_cl)
 
     def _dense(self, ref: _Reference, cur: _Reference, T_pred: Array
-               ) -> tuple[Array, Array, Array, MotionEstimate]:
+               ) -> tuple[_Matches, MotionEstimate]:
         """Dense circular matching around T_pred's prediction, then RANSAC + refinement."""
         p = self.params
-        X, obs, uv_cl = self._circle(ref, cur, subsets=None, predict=T_pred)
+        m = self._circle(ref, cur, subsets=None, predict=T_pred)
+        X, obs = m.X, m.obs
         if len(X) < p.min_matches:
-            return X, obs, uv_cl, MotionEstimate(np.eye(4), np.zeros(len(X), bool),
-                                                 np.full((6, 6), np.nan), float("nan"), False)
+            return m, MotionEstimate(np.eye(4), np.zeros(len(X), bool),
+                                     np.full((6, 6), np.nan), float("nan"), False)
         est = estimate_motion(ref.cam, X, obs, ransac_iters=p.ransac_iters,
                               inlier_threshold_px=p.inlier_threshold_px, gn_iters=p.gn_iters,
                               ransac_gn_iters=p.ransac_gn_iters, reweighting=p.reweighting,
                               min_inliers=p.min_matches, rng=self._rng, T_init=T_pred)
-        return X, obs, uv_cl, est
+        return m, est
 
-    def _trustworthy(self, attempt: tuple[Array, Array, Array, MotionEstimate]) -> bool:
+    def _trustworthy(self, attempt: tuple[_Matches, MotionEstimate]) -> bool:
         """A constant-velocity attempt is kept when it matched at least half as many features
         as the last good frame and half of them are inliers; else the sparse pass runs."""
-        X, _, _, est = attempt
-        n = len(X)
+        m, est = attempt
+        n = len(m.X)
         return bool(est.ok and n >= 0.5 * self._last_matches
                     and est.inliers.sum() >= 0.5 * n)
 
     def _refine(self, ref: _Reference, cur: _Reference, uv_pl: Array, uv_pr: Array,
-                uv_cl: Array, uv_cr: Array) -> tuple[Array, Array, Array, Array]:
+                uv_cl: Array, uv_cr: Array
+                ) -> tuple[Array, Array, Array, Array, NDArray[np.bool_]]:
         """All views against the integer previous-left position; drop matches that do not
         refine (minimum on the search border) and re-check the stereo rows."""
         sub = self.params.refinement >= 2
@@ -215,13 +256,14 @@ class StereoOdometry:
               & (np.abs(cl[:, 1] - cr[:, 1]) <= tol)
               & (pl[:, 0] - pr[:, 0] >= self.params.min_disparity_px)
               & (cl[:, 0] - cr[:, 0] >= self.params.min_disparity_px))
-        return pl[ok], pr[ok], cl[ok], cr[ok]
+        return pl[ok], pr[ok], cl[ok], cr[ok], ok
 
     def process(self, left: NDArray[np.uint8], right: NDArray[np.uint8],
                 camera: StereoCamera | None = None) -> FrameResult:
         """Estimate the motion from the previous good pair to this one (grayscale uint8)."""
         t0 = time.perf_counter()
         p = self.params
+        self._fid += 1
         left = to_gray(left)
         right = to_gray(right)
         if camera is not None and camera != self.camera:
@@ -261,7 +303,8 @@ class StereoOdometry:
         if attempt is None:
             sparse = tuple(sparse_selection(f, max(4, p.match_binsize // scale))
                            for f in (ref.left, ref.right, fl, fr))
-            X_s, obs_s, _ = self._circle(ref, cur, subsets=sparse, predict=None)
+            ms = self._circle(ref, cur, subsets=sparse, predict=None)
+            X_s, obs_s = ms.X, ms.obs
             T_pred = None
             if len(X_s) >= p.min_matches:
                 est_s = estimate_motion(cam, X_s, obs_s, ransac_iters=p.sparse_ransac_iters,
@@ -274,14 +317,15 @@ class StereoOdometry:
             if T_pred is not None:
                 attempt = self._dense(ref, cur, T_pred)
             # keep whichever attempt explains more matches
-            if cv_attempt is not None and cv_attempt[3].ok and (
-                    attempt is None or not attempt[3].ok
-                    or cv_attempt[3].inliers.sum() > attempt[3].inliers.sum()):
+            if cv_attempt is not None and cv_attempt[1].ok and (
+                    attempt is None or not attempt[1].ok
+                    or cv_attempt[1].inliers.sum() > attempt[1].inliers.sum()):
                 attempt = cv_attempt
             if attempt is None:
                 return self._fail(t0, f"sparse pass found no consistent motion "
                                       f"({len(X_s)} matches)", len(fl), len(fr), len(X_s))
-        X, _, uv_cl, est = attempt
+        m, est = attempt
+        X, uv_cl = m.X, m.obs[:, :2]
         n = len(X)
         if n < p.min_matches:
             return self._fail(t0, f"too few matches ({n} < {p.min_matches})", len(fl), len(fr), n)
@@ -290,8 +334,20 @@ class StereoOdometry:
                               len(fl), len(fr), n)
         n_in = int(est.inliers.sum())
         eps = reprojection_error(cam, est.T, X[est.inliers], uv_cl[est.inliers])
-        self.pose = chain_pose(self.pose, est.T)
+        T_k = est.T
+        if self._window is not None:
+            inl = est.inliers
+            self._window.add_frame(self._fid, est.T, m.idx_pl[inl], m.idx_cl[inl],
+                                   m.uv_pl[inl], m.uv_pr[inl], m.obs[inl])
+            W_k = self._window.refine_window().W_cur
+            # the increment that chains the published pose to the refined one; the pose is
+            # taken from the window itself (chaining W_k C_{k-1} through invert_transform
+            # would double any rounding non-orthogonality every frame)
+            T_k = W_k @ self.pose
+            self.pose = invert_transform(W_k)
+        else:
+            self.pose = chain_pose(self.pose, T_k)
         self._last_T = est.T
         self._last_matches = n
-        return FrameResult(est.T, self.pose.copy(), est.covariance, n, n_in, 100.0 * n_in / n,
+        return FrameResult(T_k, self.pose.copy(), est.covariance, n, n_in, 100.0 * n_in / n,
                            eps, (time.perf_counter() - t0) * 1e3, False, "", len(fl), len(fr))

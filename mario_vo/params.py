@@ -32,6 +32,9 @@ class VoParams:
     (final refinement, per round), reweighting (libviso2's 1/(|u - c_u|/c_u + 0.05) weights),
     min_matches (failure below), seed (RANSAC and bucketing draws).
     Frame checks: blank_std (grey-level std below which an image is blank), black_mean.
+    Windowed refinement (window.py): window_size (poses in the local bundle adjustment, 0 = off,
+    else >= 3), window_iters (Levenberg-Marquardt iterations per frame), window_huber_px
+    (Huber threshold on an observation's stereo residual norm).
     """
 
     nms_n: int = 3
@@ -58,6 +61,9 @@ class VoParams:
     seed: int = 0
     blank_std: float = 2.0
     black_mean: float = 8.0
+    window_size: int = 0
+    window_iters: int = 4
+    window_huber_px: float = 1.0
 
     def __post_init__(self) -> None:
         positive_ints = ("nms_n", "match_binsize", "match_radius", "bucket_width",
@@ -68,6 +74,14 @@ class VoParams:
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
                 msg = f"VO parameter {name} must be an integer >= 1, got {value!r}"
                 raise VoParamsError(msg)
+        if self.window_size != 0 and (not isinstance(self.window_size, int)
+                                      or isinstance(self.window_size, bool)
+                                      or self.window_size < 3):
+            msg = f"window_size must be 0 (off) or an integer >= 3, got {self.window_size!r}"
+            raise VoParamsError(msg)
+        if not isinstance(self.window_iters, int) or self.window_iters < 1:
+            msg = f"window_iters must be an integer >= 1, got {self.window_iters!r}"
+            raise VoParamsError(msg)
         if self.refinement not in (0, 1, 2):
             msg = ("refinement must be 0 (none), 1 (pixel) or 2 (sub-pixel), "
                    f"got {self.refinement!r}")
@@ -80,7 +94,7 @@ class VoParams:
             raise VoParamsError(msg)
         for name in ("nms_tau", "outlier_disp_tolerance", "outlier_flow_tolerance",
                      "inlier_threshold_px", "blank_std", "min_disparity_px",
-                     "match_predict_tolerance"):
+                     "match_predict_tolerance", "window_huber_px"):
             value = getattr(self, name)
             if not math.isfinite(value) or value <= 0.0:
                 msg = f"VO parameter {name} must be a finite number > 0, got {value!r}"

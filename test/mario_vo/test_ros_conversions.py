@@ -55,7 +55,7 @@ def test_camera_info_size_mismatch_is_an_error() -> None:
         conv.camera_from_ros(conv.camera_info_to_ros(cam, False, stamp, "l"), right)
 
 
-@settings(max_examples=30)
+@settings(max_examples=30, deadline=None)  # wall time swings with the shared load
 @given(st.lists(st.floats(-3.0, 3.0), min_size=3, max_size=3),
        st.lists(st.floats(-50.0, 50.0), min_size=3, max_size=3))
 def test_odometry_round_trip(w: list[float], t: list[float]) -> None:
