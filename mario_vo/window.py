@@ -363,7 +363,16 @@ class SlidingWindow:
         cost0 = cost = robust_cost(res, w, self.huber_px)
         lam = 1e-4
         it = 0
-        for it in range(1, self.iters + 1):  # noqa: B007
+        bad_obs = ~finite[obs_p_a]
+        for it in range(1, self.iters + 1):
+            if it == self.iters // 2 + 1:
+                # the residual check half-way: failing tracks stop pulling on the poses
+                e = np.sqrt(np.sum(res**2, axis=1))
+                bad_p = np.unique(obs_p_a[e > self.drop_px])
+                if len(bad_p):
+                    bad_obs |= np.isin(obs_p_a, bad_p)
+                    w = np.where(bad_obs, 0.0, w)
+                    cost = robust_cost(res, w, self.huber_px)
             S, g, Hinv, gl, Hpl = reduced_system(*args, R, t, X, obs_f_a, obs_p_a, obs_a, w,
                                                  free, n_free, p_start, self.huber_px, lam)
             try:
@@ -386,7 +395,7 @@ class SlidingWindow:
                 small = cost - cost_new < 1e-6 * cost
                 cost = cost_new
                 lam = max(lam / 10.0, 1e-7)
-                if small:
+                if small and it > self.iters // 2:
                     break
             else:
                 lam *= 10.0
@@ -394,7 +403,7 @@ class SlidingWindow:
             self.poses[f] = make_transform(R[k], t[k])
         # tracks whose residual is still large anywhere in the window are closed for good
         e = np.sqrt(np.sum(res**2, axis=1))
-        bad_p = np.unique(obs_p_a[(e > self.drop_px) | ~finite[obs_p_a]])
+        bad_p = np.unique(obs_p_a[(e > self.drop_px) | bad_obs])
         bad = {tids[p] for p in bad_p.tolist()}
         for tid in bad:
             del self.tracks[tid]
