@@ -511,3 +511,6 @@ def warm_up() -> None:
     draws = np.array([[0, 1, 2]], np.int64)
     ransac_hypotheses(500.0, 300.0, 200.0, 0.12, X, obs, np.ones(3), draws,
                       np.eye(3)[None].copy(), np.zeros((1, 3)), 2, 4.0)
+    from mario_vo.window import warm_up as warm_up_window
+
+    warm_up_window()

@@ -39,6 +39,7 @@ from mario_vo.extrinsics import (
     propagate_pose_covariance,
 )
 from mario_vo.geometry import so3_log
+from mario_vo.kernels import warm_up as warm_up_kernels
 from mario_vo.odometry import FrameResult, StereoOdometry
 from mario_vo.params import VoParams
 
@@ -197,6 +198,11 @@ def main(args: Sequence[str] | None = None) -> int:
     code = 0
     try:
         node = StereoVoNode()
+        # compile (fresh machine, ~15 s once) or load (~0.1 s) the kernels before the first
+        # image, so the first pair is not the one that pays for it
+        t0 = time.perf_counter()
+        warm_up_kernels()
+        node.get_logger().info(f"VO kernels ready in {time.perf_counter() - t0:.2f} s")
         rclpy.spin(node)
     except VoError as err:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {err}")

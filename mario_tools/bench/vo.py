@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import resource
 import time
 import tracemalloc
@@ -39,6 +40,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--kitti", type=Path, default=_KITTI, metavar="DIR",
                         help="KITTI folder timed at its own size (key kitti_seq1; default "
                              "../shared/data/kitti/KITTI_sequence_1, skipped when absent)")
+    parser.add_argument("--window", type=int, default=None, metavar="N",
+                        help="windowed refinement over N poses (0 = off; default VoParams)")
     parser.add_argument("--profile", action="store_true",
                         help="also run cProfile (process CPU time) and report the per-stage "
                              "split (key stages) and the top functions (key profile_top)")
@@ -112,11 +115,17 @@ def load_frames(name: str, args: argparse.Namespace) -> tuple[list, Any, str]:
     return frames, cam, "synthetic corridor (mario_vo.synthetic)"
 
 
-def bench(frames: list, cam: Any) -> dict[str, Any]:
+def _params(window: int | None) -> Any:
+    from mario_vo.params import VoParams
+
+    return VoParams() if window is None else VoParams(window_size=window)
+
+
+def bench(frames: list, cam: Any, window: int | None = None) -> dict[str, Any]:
     """Time StereoOdometry over the frames (the first pair only initialises)."""
     from mario_vo.odometry import StereoOdometry
 
-    vo = StereoOdometry(cam)
+    vo = StereoOdometry(cam, _params(window))
     wall, cpu, fails = [], [], 0
     vo.process(*frames[0])
     for left, right in frames[1:]:
@@ -125,7 +134,7 @@ def bench(frames: list, cam: Any) -> dict[str, Any]:
         wall.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
         fails += res.failed
-    vo2 = StereoOdometry(cam)
+    vo2 = StereoOdometry(cam, _params(window))
     tracemalloc.start()
     for left, right in frames[: min(6, len(frames))]:
         vo2.process(left, right)
@@ -134,7 +143,7 @@ def bench(frames: list, cam: Any) -> dict[str, Any]:
     med = float(np.median(wall))
     return {"median_ms": med, "p95_ms": float(np.percentile(wall, 95)), "fps": 1e3 / med,
             "cpu_median_ms": float(np.median(cpu)), "peak_mb": peak / 2**20,
-            "frames": len(wall), "failed": int(fails)}
+            "frames": len(wall), "failed": int(fails), "window_size": vo.params.window_size}
 
 
 #: Pipeline stages as profiled functions: (stage, module file suffix, function name).
@@ -152,7 +161,8 @@ _STAGES = (
 )
 
 
-def profile(frames: list, cam: Any, top: int = 15) -> dict[str, Any]:
+def profile(frames: list, cam: Any, top: int = 15, window: int | None = None
+            ) -> dict[str, Any]:
     """cProfile over the frames with process CPU time: ms per frame per stage, and the top
     functions by own time (the excerpt quoted in docs/vo.md)."""
     import cProfile
@@ -161,7 +171,7 @@ def profile(frames: list, cam: Any, top: int = 15) -> dict[str, Any]:
 
     from mario_vo.odometry import StereoOdometry
 
-    vo = StereoOdometry(cam)
+    vo = StereoOdometry(cam, _params(window))
     vo.process(*frames[0])
     prof = cProfile.Profile(time.process_time)
     prof.enable()
@@ -212,20 +222,21 @@ def run(args: argparse.Namespace) -> int:
                 progress(f"bench vo: only {len(frames)} frames for {name}")
                 return 1
             progress(f"bench vo: timing {len(frames)} {name} frames from {source}")
-            result[name] = bench(frames, cam) | {"source": source}
+            result[name] = bench(frames, cam, args.window) | {"source": source}
             if args.profile:
-                result[name] |= profile(frames, cam)
+                result[name] |= profile(frames, cam, window=args.window)
         if args.kitti is not None and args.kitti.is_dir():
             progress(f"bench vo: timing {args.kitti} at its own size")
             frames, cam = kitti_native(args.kitti)
-            result["kitti_seq1"] = bench(frames, cam) | {
+            result["kitti_seq1"] = bench(frames, cam, args.window) | {
                 "source": str(args.kitti), "size": [cam.width, cam.height]}
             if args.profile:
-                result["kitti_seq1"] |= profile(frames, cam)
+                result["kitti_seq1"] |= profile(frames, cam, window=args.window)
         else:
             result["kitti_seq1"] = {"skipped": f"no KITTI folder at {args.kitti}"}
         result["rss_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         result["opencv_threads"] = cv2.getNumThreads()
+        result["load_average"] = list(os.getloadavg())
     finally:
         cv2.setNumThreads(previous)
     emit(result, args.json)
