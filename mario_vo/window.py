@@ -22,7 +22,7 @@ of its per-call cost.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
@@ -241,36 +241,79 @@ class WindowResult:
     iterations: int
 
 
-@dataclass
 class SlidingWindow:
-    """Feature tracks and the last ``size`` poses (world -> camera) of a stereo VO."""
+    """Feature tracks and the last ``size`` poses (world -> camera) of a stereo VO.
 
-    camera: StereoCamera
-    size: int = 5
-    iters: int = 4
-    huber_px: float = 1.0
-    drop_px: float = 2.0
-    reweighting: bool = True
-    frames: list[int] = field(default_factory=list)
-    poses: dict[int, Array] = field(default_factory=dict)
-    tracks: dict[int, list[tuple[int, Array]]] = field(default_factory=dict)
-    live: dict[int, int] = field(default_factory=dict)
-    _next_track: int = 0
+    Observations are kept as flat arrays (frame id, track id, (u_l, v_l, u_r, v_r)) so adding
+    a frame and building the adjustment are a few vectorised passes; ``live`` maps the newest
+    frame's left feature indices to the tracks they end.
+    """
+
+    def __init__(self, camera: StereoCamera, size: int = 5, iters: int = 4,
+                 huber_px: float = 1.0, drop_px: float = 2.0, reweighting: bool = True) -> None:
+        self.camera = camera
+        self.size = size
+        self.iters = iters
+        self.huber_px = huber_px
+        self.drop_px = drop_px
+        self.reweighting = reweighting
+        self.frames: list[int] = []
+        self.poses: dict[int, Array] = {}
+        self._next_track = 0
+        self._clear_tracks()
+
+    def _clear_tracks(self) -> None:
+        self._obs_fid = np.empty(0, np.int64)
+        self._obs_tid = np.empty(0, np.int64)
+        self._obs_uv = np.empty((0, 4))
+        self._live_feat = np.empty(0, np.int64)
+        self._live_tid = np.empty(0, np.int64)
+        self._live_uv = np.empty((0, 2))
 
     def reset(self, fid: int, W: Array) -> None:
         """Start afresh at frame fid with pose W (world -> camera), fixed; no tracks."""
         self.frames = [fid]
         self.poses = {fid: np.array(W, dtype=np.float64)}
-        self.tracks = {}
-        self.live = {}
+        self._clear_tracks()
+
+    @property
+    def live(self) -> dict[int, int]:
+        """Newest-frame left feature index -> the track it ends."""
+        return dict(zip(self._live_feat.tolist(), self._live_tid.tolist(), strict=True))
+
+    @property
+    def tracks(self) -> dict[int, list[tuple[int, Array]]]:
+        """Track id -> its observations in the window, oldest first (frame id, uv4)."""
+        out: dict[int, list[tuple[int, Array]]] = {}
+        for f, t, uv in zip(self._obs_fid.tolist(), self._obs_tid.tolist(), self._obs_uv,
+                            strict=True):
+            out.setdefault(t, []).append((f, uv))
+        return out
+
+    def _lookup(self, feats: NDArray[np.int64]) -> NDArray[np.int64]:
+        """Row in the live arrays of each feature index, -1 where none."""
+        out = np.full(len(feats), -1, np.int64)
+        if len(self._live_feat) == 0 or len(feats) == 0:
+            return out
+        dense = np.full(max(int(self._live_feat.max()), int(feats.max())) + 1, -1, np.int64)
+        dense[self._live_feat] = np.arange(len(self._live_feat))
+        ok = feats >= 0
+        out[ok] = dense[feats[ok]]
+        return out
 
     def track_lengths(self, idx_prev_left: NDArray[np.int64]) -> NDArray[np.int64]:
         """Observation count of the live track each previous-left feature continues (0: none)."""
-        out = np.zeros(len(idx_prev_left), np.int64)
-        for i, f in enumerate(idx_prev_left.tolist()):
-            tid = self.live.get(f)
-            if tid is not None:
-                out[i] = len(self.tracks[tid])
+        idx = np.asarray(idx_prev_left, np.int64)
+        row = self._lookup(idx)
+        out = np.zeros(len(idx), np.int64)
+        hit = row >= 0
+        if hit.any():
+            tid = self._live_tid[row[hit]]
+            u, inv = np.unique(self._obs_tid, return_inverse=True)
+            counts = np.bincount(inv, minlength=len(u))
+            pos = np.searchsorted(u, tid)
+            pos = np.minimum(pos, len(u) - 1)
+            out[hit] = np.where(u[pos] == tid, counts[pos], 0)
         return out
 
     def add_frame(self, fid: int, T_k: Array, idx_pl: NDArray[np.int64],
@@ -281,81 +324,81 @@ class SlidingWindow:
         prev = self.frames[-1]
         self.poses[fid] = T_k @ self.poses[prev]
         self.frames.append(fid)
-        live: dict[int, int] = {}
-        for m in range(len(idx_pl)):
-            tid = self.live.get(int(idx_pl[m]))
-            o = obs[m]
-            if tid is not None:
-                track = self.tracks.get(tid)
-                if track is not None and track[-1][0] == prev:
-                    d = track[-1][1][:2] - uv_pl[m]
-                    if abs(d[0]) <= 2.0 and abs(d[1]) <= 2.0:
-                        track.append((fid, o + np.array([d[0], d[1], d[0], d[1]])))
-                        live[int(idx_cl[m])] = tid
-                        continue
-            tid = self._next_track
-            self._next_track += 1
-            first = np.array([uv_pl[m, 0], uv_pl[m, 1], uv_pr[m, 0], uv_pr[m, 1]])
-            self.tracks[tid] = [(prev, first), (fid, o.copy())]
-            live[int(idx_cl[m])] = tid
-        self.live = live
+        idx_pl = np.asarray(idx_pl, np.int64)
+        m = len(idx_pl)
+        obs = np.asarray(obs, np.float64).reshape(m, 4)
+        row = self._lookup(idx_pl)
+        cont = row >= 0
+        d = np.zeros((m, 2))
+        d[cont] = self._live_uv[row[cont]] - uv_pl[cont]
+        cont &= np.all(np.abs(d) <= 2.0, axis=1)
+        tid = np.empty(m, np.int64)
+        tid[cont] = self._live_tid[row[cont]]
+        n_new = int((~cont).sum())
+        tid[~cont] = self._next_track + np.arange(n_new)
+        self._next_track += n_new
+        cur = obs + np.where(cont[:, None], np.column_stack([d, d]), 0.0)
+        first = np.column_stack([uv_pl[~cont], uv_pr[~cont]])
+        self._obs_fid = np.concatenate([self._obs_fid, np.full(n_new, prev, np.int64),
+                                        np.full(m, fid, np.int64)])
+        self._obs_tid = np.concatenate([self._obs_tid, tid[~cont], tid])
+        self._obs_uv = np.concatenate([self._obs_uv, first, cur])
+        self._live_feat = np.asarray(idx_cl, np.int64).copy()
+        self._live_tid = tid
+        self._live_uv = cur[:, :2].copy()
         while len(self.frames) > self.size:
-            old = self.frames.pop(0)
-            del self.poses[old]
-        first_fid = self.frames[0]
-        for tid in list(self.tracks):
-            track = self.tracks[tid]
-            while track and track[0][0] < first_fid:
-                track.pop(0)
-            if len(track) < 2:
-                del self.tracks[tid]
+            del self.poses[self.frames.pop(0)]
+        keep = self._obs_fid >= self.frames[0]
+        u, inv, counts = np.unique(self._obs_tid[keep], return_inverse=True, return_counts=True)
+        keep[keep] = counts[inv] >= 2
+        self._obs_fid, self._obs_tid = self._obs_fid[keep], self._obs_tid[keep]
+        self._obs_uv = self._obs_uv[keep]
+        del u
+
+    def _drop(self, bad_tids: NDArray[np.int64]) -> None:
+        keep = ~np.isin(self._obs_tid, bad_tids)
+        self._obs_fid, self._obs_tid = self._obs_fid[keep], self._obs_tid[keep]
+        self._obs_uv = self._obs_uv[keep]
+        live = ~np.isin(self._live_tid, bad_tids)
+        self._live_feat, self._live_tid = self._live_feat[live], self._live_tid[live]
+        self._live_uv = self._live_uv[live]
 
     def drop_track_of(self, feature_index: int) -> None:
         """Close the live track ending at this newest-frame feature (it fails a check)."""
-        tid = self.live.pop(int(feature_index), None)
-        if tid is not None:
-            self.tracks.pop(tid, None)
+        row = self._lookup(np.array([feature_index], np.int64))[0]
+        if row >= 0:
+            self._drop(self._live_tid[row:row + 1])
 
     def refine_window(self) -> WindowResult:
         """Levenberg-Marquardt on the window; returns the refined newest pose."""
         cam = self.camera
         fids = self.frames
-        col = {f: k for k, f in enumerate(fids)}
         nfr = len(fids)
-        R = np.empty((nfr, 3, 3))
-        t = np.empty((nfr, 3))
-        for k, f in enumerate(fids):
-            R[k] = self.poses[f][:3, :3]
-            t[k] = self.poses[f][:3, 3]
-        tids = list(self.tracks)
         W_cur = self.poses[fids[-1]]
-        if nfr < 3 or not tids:
-            return WindowResult(W_cur, float("nan"), float("nan"), len(tids), 0, 0, 0)
-        obs_f, obs_p, rows = [], [], []
-        X = np.empty((len(tids), 3))
-        for p, tid in enumerate(tids):
-            track = self.tracks[tid]
-            for f, o in track:
-                obs_f.append(col[f])
-                obs_p.append(p)
-                rows.append(o)
-            # initial point from the newest observation (nearest, best depth)
-            f, o = track[-1]
-            xc = triangulate(cam, np.array([o[0]]), np.array([o[1]]), np.array([o[2]]))[0]
-            j = col[f]
-            X[p] = R[j].T @ (xc - t[j])
-        obs_f_a = np.array(obs_f, np.int64)
-        obs_p_a = np.array(obs_p, np.int64)
-        obs_a = np.array(rows)
-        finite = np.all(np.isfinite(X), axis=1)
-        counts = np.bincount(obs_p_a, minlength=len(tids))
+        if nfr < 3 or len(self._obs_tid) == 0:
+            return WindowResult(W_cur, float("nan"), float("nan"), 0, 0, 0, 0)
+        R = np.stack([self.poses[f][:3, :3] for f in fids])
+        t = np.stack([self.poses[f][:3, 3] for f in fids])
+        order = np.argsort(self._obs_tid, kind="stable")   # by track, then in time
+        tids, obs_p_a, counts = np.unique(self._obs_tid[order], return_inverse=True,
+                                          return_counts=True)
+        obs_p_a = obs_p_a.astype(np.int64)
+        obs_f_a = np.searchsorted(np.array(fids), self._obs_fid[order]).astype(np.int64)
+        obs_a = np.ascontiguousarray(self._obs_uv[order])
         p_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
+        # initial points from each track's newest observation (nearest, best depth)
+        last = p_start[1:] - 1
+        nw = obs_a[last]
+        jf = obs_f_a[last]
+        xc = triangulate(cam, nw[:, 0], nw[:, 1], nw[:, 2])
+        X = np.einsum("nji,nj->ni", R[jf], xc - t[jf])
+        finite = np.all(np.isfinite(X), axis=1)
         if self.reweighting:
             w = 1.0 / (np.abs(obs_a[:, 0] - cam.cu_px) / abs(cam.cu_px) + 0.05)
         else:
             w = np.ones(len(obs_a))
         w = np.where(finite[obs_p_a], w, 0.0)
-        X = np.where(finite[:, None], X, 0.0)
+        X = np.ascontiguousarray(np.where(finite[:, None], X, 0.0))
         free = np.arange(-1, nfr - 1, dtype=np.int64)   # the oldest pose is fixed
         n_free = nfr - 1
         args = (cam.f_px, cam.cu_px, cam.cv_px, cam.baseline_m)
@@ -404,13 +447,10 @@ class SlidingWindow:
         # tracks whose residual is still large anywhere in the window are closed for good
         e = np.sqrt(np.sum(res**2, axis=1))
         bad_p = np.unique(obs_p_a[(e > self.drop_px) | bad_obs])
-        bad = {tids[p] for p in bad_p.tolist()}
-        for tid in bad:
-            del self.tracks[tid]
-        if bad:
-            self.live = {k: v for k, v in self.live.items() if v not in bad}
+        if len(bad_p):
+            self._drop(tids[bad_p])
         return WindowResult(self.poses[fids[-1]], cost0, cost, len(tids), len(obs_a),
-                            len(bad), it)
+                            len(bad_p), it)
 
 
 def warm_up() -> None:
