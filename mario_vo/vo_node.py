@@ -197,12 +197,13 @@ def main(args: Sequence[str] | None = None) -> int:
     node: StereoVoNode | None = None
     code = 0
     try:
-        node = StereoVoNode()
-        # compile (fresh machine, ~15 s once) or load (~0.1 s) the kernels before the first
-        # image, so the first pair is not the one that pays for it
+        # compile (fresh machine, ~15 s once) or load (~0.1 s) the kernels before the node
+        # subscribes, so no image waits in a queue for it and the first pair does not pay it
         t0 = time.perf_counter()
         warm_up_kernels()
-        node.get_logger().info(f"VO kernels ready in {time.perf_counter() - t0:.2f} s")
+        ready_s = time.perf_counter() - t0
+        node = StereoVoNode()
+        node.get_logger().info(f"VO kernels ready in {ready_s:.2f} s")
         rclpy.spin(node)
     except VoError as err:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {err}")
