@@ -39,6 +39,7 @@ from mario_vo.extrinsics import (
     propagate_pose_covariance,
 )
 from mario_vo.geometry import so3_log
+from mario_vo.kernels import warm_up as warm_up_kernels
 from mario_vo.odometry import FrameResult, StereoOdometry
 from mario_vo.params import VoParams
 
@@ -196,7 +197,13 @@ def main(args: Sequence[str] | None = None) -> int:
     node: StereoVoNode | None = None
     code = 0
     try:
+        # compile (fresh machine, ~15 s once) or load (~0.1 s) the kernels before the node
+        # subscribes, so no image waits in a queue for it and the first pair does not pay it
+        t0 = time.perf_counter()
+        warm_up_kernels()
+        ready_s = time.perf_counter() - t0
         node = StereoVoNode()
+        node.get_logger().info(f"VO kernels ready in {ready_s:.2f} s")
         rclpy.spin(node)
     except VoError as err:
         rclpy.logging.get_logger(NODE_NAME).fatal(f"cannot start: {err}")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import resource
 import time
 import tracemalloc
@@ -36,6 +37,14 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         default="auto", help="frame source when --frames is not given")
     parser.add_argument("-n", "--n-frames", type=int, default=30, help="frames per size")
     parser.add_argument("--threads", type=int, default=1, help="OpenCV threads (default 1)")
+    parser.add_argument("--kitti", type=Path, default=_KITTI, metavar="DIR",
+                        help="KITTI folder timed at its own size (key kitti_seq1; default "
+                             "../shared/data/kitti/KITTI_sequence_1, skipped when absent)")
+    parser.add_argument("--window", type=int, default=None, metavar="N",
+                        help="windowed refinement over N poses (0 = off; default VoParams)")
+    parser.add_argument("--profile", action="store_true",
+                        help="also run cProfile (process CPU time) and report the per-stage "
+                             "split (key stages) and the top functions (key profile_top)")
 
 
 def _crop_resize(seq_root: Path, size: tuple[int, int], n: int) -> tuple[list, Any]:
@@ -106,11 +115,17 @@ def load_frames(name: str, args: argparse.Namespace) -> tuple[list, Any, str]:
     return frames, cam, "synthetic corridor (mario_vo.synthetic)"
 
 
-def bench(frames: list, cam: Any) -> dict[str, Any]:
+def _params(window: int | None) -> Any:
+    from mario_vo.params import VoParams
+
+    return VoParams() if window is None else VoParams(window_size=window)
+
+
+def bench(frames: list, cam: Any, window: int | None = None) -> dict[str, Any]:
     """Time StereoOdometry over the frames (the first pair only initialises)."""
     from mario_vo.odometry import StereoOdometry
 
-    vo = StereoOdometry(cam)
+    vo = StereoOdometry(cam, _params(window))
     wall, cpu, fails = [], [], 0
     vo.process(*frames[0])
     for left, right in frames[1:]:
@@ -119,7 +134,7 @@ def bench(frames: list, cam: Any) -> dict[str, Any]:
         wall.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.process_time() - c0) * 1e3)
         fails += res.failed
-    vo2 = StereoOdometry(cam)
+    vo2 = StereoOdometry(cam, _params(window))
     tracemalloc.start()
     for left, right in frames[: min(6, len(frames))]:
         vo2.process(left, right)
@@ -128,7 +143,68 @@ def bench(frames: list, cam: Any) -> dict[str, Any]:
     med = float(np.median(wall))
     return {"median_ms": med, "p95_ms": float(np.percentile(wall, 95)), "fps": 1e3 / med,
             "cpu_median_ms": float(np.median(cpu)), "peak_mb": peak / 2**20,
-            "frames": len(wall), "failed": int(fails)}
+            "frames": len(wall), "failed": int(fails), "window_size": vo.params.window_size}
+
+
+#: Pipeline stages as profiled functions: (stage, module file suffix, function name).
+_STAGES = (
+    ("features", "mario_vo/features.py", "detect"),
+    ("matching (circular)", "mario_vo/matching.py", "circular_match"),
+    ("outlier check + bucketing", "mario_vo/matching.py", "neighbour_consistent"),
+    ("outlier check + bucketing", "mario_vo/matching.py", "bucket"),
+    ("refinement", "mario_vo/odometry.py", "_refine"),
+    ("RANSAC hypotheses", "mario_vo/kernels.py", "ransac_hypotheses"),
+    ("RANSAC hypotheses", "mario_vo/motion.py", "gauss_newton"),
+    ("motion (all: RANSAC + final fit)", "mario_vo/motion.py", "estimate_motion"),
+    ("windowed refinement", "mario_vo/window.py", "refine_window"),
+    ("total (process)", "mario_vo/odometry.py", "process"),
+)
+
+
+def profile(frames: list, cam: Any, top: int = 15, window: int | None = None
+            ) -> dict[str, Any]:
+    """cProfile over the frames with process CPU time: ms per frame per stage, and the top
+    functions by own time (the excerpt quoted in docs/vo.md)."""
+    import cProfile
+    import io
+    import pstats
+
+    from mario_vo.odometry import StereoOdometry
+
+    vo = StereoOdometry(cam, _params(window))
+    vo.process(*frames[0])
+    prof = cProfile.Profile(time.process_time)
+    prof.enable()
+    for left, right in frames[1:]:
+        vo.process(left, right)
+    prof.disable()
+    n = max(len(frames) - 1, 1)
+    stats = pstats.Stats(prof)
+    table: dict[str, float] = {}
+    for (file, _line, name), (_cc, _nc, _tt, ct, _callers) in stats.stats.items():
+        for stage, suffix, fn in _STAGES:
+            if name == fn and file.endswith(suffix):
+                table[stage] = table.get(stage, 0.0) + ct * 1e3 / n
+    if "motion (all: RANSAC + final fit)" in table:
+        table["final fit + covariance"] = (table["motion (all: RANSAC + final fit)"]
+                                           - table.get("RANSAC hypotheses", 0.0))
+    buf = io.StringIO()
+    pstats.Stats(prof, stream=buf).sort_stats("tottime").print_stats(top)
+    lines = [ln for ln in buf.getvalue().splitlines() if ln.strip()]
+    return {"stages_ms_per_frame": table, "profile_top": lines[-(top + 1):]}
+
+
+def kitti_native(root: Path, n: int | None = None) -> tuple[list, Any]:
+    """All (or the first n) pairs of a KITTI folder at their own size."""
+    from mario_vo.kitti import load_sequence
+
+    seq = load_sequence(root)
+    frames = []
+    for k, pair in enumerate(seq.pairs()):
+        if n is not None and k >= n:
+            break
+        frames.append(pair)
+    return frames, seq.camera
 
 
 def run(args: argparse.Namespace) -> int:
@@ -146,9 +222,21 @@ def run(args: argparse.Namespace) -> int:
                 progress(f"bench vo: only {len(frames)} frames for {name}")
                 return 1
             progress(f"bench vo: timing {len(frames)} {name} frames from {source}")
-            result[name] = bench(frames, cam) | {"source": source}
+            result[name] = bench(frames, cam, args.window) | {"source": source}
+            if args.profile:
+                result[name] |= profile(frames, cam, window=args.window)
+        if args.kitti is not None and args.kitti.is_dir():
+            progress(f"bench vo: timing {args.kitti} at its own size")
+            frames, cam = kitti_native(args.kitti)
+            result["kitti_seq1"] = bench(frames, cam, args.window) | {
+                "source": str(args.kitti), "size": [cam.width, cam.height]}
+            if args.profile:
+                result["kitti_seq1"] |= profile(frames, cam, window=args.window)
+        else:
+            result["kitti_seq1"] = {"skipped": f"no KITTI folder at {args.kitti}"}
         result["rss_peak_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         result["opencv_threads"] = cv2.getNumThreads()
+        result["load_average"] = list(os.getloadavg())
     finally:
         cv2.setNumThreads(previous)
     emit(result, args.json)
