@@ -98,30 +98,68 @@ def _fusion_params(name: str) -> dict[str, Any]:
     import mario_fusion
     from mario_tools.launcher import read_params_file
 
-    path = Path(mario_fusion.__file__).parent / "config" / f"{name}.yaml"
+    folder = Path(mario_fusion.__file__).parent / "config"
+    path = folder / f"{name}.yaml"
     if not path.is_file():
-        msg = f"no fusion config {name!r} at {path}"
-        raise SystemExit(msg)
+        known = ", ".join(sorted(p.stem for p in folder.glob("*.yaml")))
+        msg = f"no fusion config {name!r} in {folder}; known: {known}"
+        raise DriveOptionError(msg)
     return {f"fusion.{k}": v for k, v in read_params_file(path).items()}
+
+
+class DriveOptionError(ValueError):
+    """An option of ``mario drive`` that cannot work; the message names the accepted forms."""
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """Refuse options no drive can run with, before anything starts (DriveOptionError)."""
+    from mario_teleop.errors import RouteSpecError
+    from mario_teleop.routes import parse_route
+
+    if not (math.isfinite(args.speed) and 0.0 < args.speed < 10.0):
+        msg = f"--speed {args.speed}: expected a route speed in (0, 10) m/s"
+        raise DriveOptionError(msg)
+    try:
+        parse_route(args.route, args.speed)
+    except RouteSpecError as err:
+        raise DriveOptionError(f"--route: {err}") from None
+    if not (math.isfinite(args.camera_rate) and 0.0 < args.camera_rate <= 100.0):
+        msg = f"--camera-rate {args.camera_rate}: expected a rate in (0, 100] Hz"
+        raise DriveOptionError(msg)
+    if not (math.isfinite(args.rtf) and args.rtf >= 0.0):
+        msg = f"--rtf {args.rtf}: expected 0 (as fast as it can) or a positive factor"
+        raise DriveOptionError(msg)
+    if args.timeout is not None and not args.timeout > 0:
+        msg = f"--timeout {args.timeout}: expected a positive number of seconds"
+        raise DriveOptionError(msg)
 
 
 def run(args: argparse.Namespace) -> int:
     """Run one drive and report it."""
     from mario_tools import launcher as lch
+    from mario_tools.preflight import parameter_problems
 
     world = _world_for(args.route, args.world)
-    overrides = _overrides(args, world)
     enable = ["route"]
     camera = args.camera != "off"
     fusion_cfg = args.fusion or ("svo_wo_imu" if camera else "wo_imu")
     if camera:
         enable.append("vo")
     try:
-        overrides.update(_fusion_params(fusion_cfg))
-        enable.append("fusion")
-    except (SystemExit, ImportError) as err:
-        progress(f"mario drive: fusion off ({err})")
-    spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=enable)
+        check_options(args)
+        overrides = _overrides(args, world)
+        try:
+            overrides.update(_fusion_params(fusion_cfg))
+            enable.append("fusion")
+        except ImportError as err:
+            progress(f"mario drive: fusion off ({err})")
+        spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=enable)
+        problems = spec.problems() + parameter_problems(spec)
+        if problems:
+            raise DriveOptionError("; ".join(problems))
+    except (DriveOptionError, lch.LaunchError) as err:
+        progress(f"mario drive: {err}; nothing started")
+        return 2
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="mario-drive-"))
     progress(f"mario drive: route {args.route} at {args.speed} m/s in the {world} world, "
              f"camera {args.camera}; logs in {log_dir}")
@@ -152,6 +190,9 @@ def run(args: argparse.Namespace) -> int:
         elif done[1] != 0:
             progress(f"mario drive: node {done[0]} exited with code {done[1]}; see {log_dir}")
             code = 1
+        for key, c in launcher.poll().items():  # a node that died mid-drive: say why, here
+            if c not in (0, None, -2, -15):
+                progress(log_tail(launcher.log_path(key), key))
         wall = time.monotonic() - wall0
         time.sleep(0.3)  # the last estimates in flight
         stop.set()
@@ -184,6 +225,16 @@ def run(args: argparse.Namespace) -> int:
     if not args.log_dir and code == 0:
         shutil.rmtree(log_dir, ignore_errors=True)
     return code
+
+
+def log_tail(path: Path, key: str, lines: int = 12) -> str:
+    """The last ``lines`` lines of a node's log, headed by where the whole log is."""
+    try:
+        text = path.read_text(errors="replace").splitlines()[-lines:]
+    except OSError as err:
+        return f"mario drive: node {key} died; its log {path} cannot be read ({err})"
+    body = "\n".join(f"  [{key}] {line}" for line in text)
+    return f"mario drive: node {key} died; last lines of {path}:\n{body}"
 
 
 def _default_timeout(args: argparse.Namespace) -> float:

@@ -140,7 +140,9 @@ def _run(args: argparse.Namespace, stop: threading.Event, holder: dict[str, Laun
 
 
 def _dry_run(launcher: Launcher) -> int:
-    problems = launcher.spec.problems()
+    from mario_tools.preflight import parameter_problems
+
+    problems = launcher.spec.problems() + parameter_problems(launcher.spec)
     for problem in problems:
         print(f"mario launch: {problem}", file=sys.stderr)
     launcher.log_dir.joinpath("params").mkdir(parents=True, exist_ok=True)

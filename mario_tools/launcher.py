@@ -586,7 +586,9 @@ class Launcher:
         if self._started:
             msg = f"graph {self.spec.graph!r} already started"
             raise LaunchError(msg)
-        problems = self.spec.problems()
+        from mario_tools.preflight import parameter_problems
+
+        problems = self.spec.problems() + parameter_problems(self.spec)
         if problems:
             msg = f"graph {self.spec.graph!r} cannot start:\n  " + "\n  ".join(problems)
             raise NodeUnavailableError(msg)

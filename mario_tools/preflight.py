@@ -1,0 +1,72 @@
+"""Check a graph's node parameters before any process starts (no rclpy).
+
+A node that refuses its parameters does so after the whole graph is up, with the reason in
+its log; these checks run the same validators (the twin's :class:`TwinParams`, the route
+parser) on the merged parameter files first, so ``mario drive --route rectangle:abc`` or
+``mario launch sim --set twin.world=moon`` fails at once and names the accepted forms.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+# parameters the twin node declares beside TwinParams' fields (mario_sim.twin_node)
+_TWIN_NODE_ONLY = frozenset({"use_sim_time", "wait_for_commands_s", "wait_for_listeners",
+                             "lockstep", "lockstep_topics", "lockstep_max_wait_s"})
+
+
+def check_twin(params: Mapping[str, Any]) -> str | None:
+    """The twin's own validation of its parameters; the reason it would refuse them, or None."""
+    from mario_sim.errors import SimConfigError
+    from mario_sim.twin import TwinParams
+
+    values = {k: v for k, v in params.items() if k not in _TWIN_NODE_ONLY}
+    try:
+        TwinParams.from_mapping(values)
+    except (SimConfigError, TypeError, ValueError) as err:
+        return str(err)
+    return None
+
+
+def check_route(params: Mapping[str, Any]) -> str | None:
+    """The route follower's route and speed; the reason it would refuse them, or None."""
+    from mario_teleop.errors import RouteSpecError
+    from mario_teleop.routes import parse_route
+
+    spec = params.get("route", "")
+    if not spec:
+        return "parameter route is required, e.g. route:=rectangle:6x4"
+    speed = params.get("speed_m_s", 0.5)
+    try:
+        if not (isinstance(speed, int | float) and 0.0 < float(speed) < 10.0):
+            msg = f"speed_m_s must be in (0, 10) m/s, got {speed!r}"
+            raise RouteSpecError(msg)
+        parse_route(str(spec), float(speed))
+    except RouteSpecError as err:
+        return str(err)
+    return None
+
+
+#: node registry name -> checker of its merged ros__parameters
+CHECKS: dict[str, Callable[[Mapping[str, Any]], str | None]] = {
+    "twin": check_twin,
+    "route": check_route,
+}
+
+
+def parameter_problems(spec: Any) -> list[str]:
+    """What each node of a :class:`~mario_tools.launcher.LaunchSpec` would refuse at start."""
+    found = []
+    for node in spec.nodes:
+        check = CHECKS.get(node.node or "")
+        if check is None:
+            continue
+        try:
+            params = node.parameter_yaml()["/**"]["ros__parameters"]
+        except Exception:  # the launcher reports unreadable files itself
+            continue
+        reason = check(params)
+        if reason:
+            found.append(f"node {node.key!r}: {reason}")
+    return found

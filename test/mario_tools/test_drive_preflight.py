@@ -1,0 +1,83 @@
+"""`mario drive` / `mario launch`: bad options fail before anything starts, naming what is
+accepted; a node that dies during a drive has the end of its log printed."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from mario_tools.launcher import LaunchSpec, resolve_launch_file
+from mario_tools.preflight import parameter_problems
+
+
+def _mario(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "mario_tools.cli", *argv], capture_output=True,
+                          text=True, timeout=timeout, check=False)
+
+
+@pytest.mark.parametrize(("argv", "named"), [
+    (["--route", "rectangle:abc"], "rectangle:WxH"),
+    (["--route", "orchard-loop:20"], "orchard-loop[:LxS]"),
+    (["--speed", "-1"], "(0, 10) m/s"),
+    (["--camera-rate", "0"], "(0, 100] Hz"),
+    (["--fusion", "nope"], "svo_wo_imu"),
+    (["--world", "moon"], "'flat', 'orchard'"),
+    (["--camera", "4k"], "'off', 'vga', 'hd720'"),
+])
+def test_bad_drive_option_fails_at_once_naming_the_accepted_forms(argv, named, tmp_path):
+    t0 = time.monotonic()
+    proc = _mario("drive", *argv, "--log-dir", str(tmp_path / "logs"), "--no-report")
+    assert proc.returncode == 2, proc.stderr
+    assert named in proc.stderr
+    assert time.monotonic() - t0 < 20  # no graph came up (a drive's start alone takes longer)
+    assert not (tmp_path / "logs").exists(), "a node was started"
+
+
+def test_launch_refuses_a_bad_twin_world_or_route_before_starting(tmp_path):
+    proc = _mario("launch", "sim", "--set", "twin.world=moon", "--enable", "route",
+                  "--set", "route.route=square", "--log-dir", str(tmp_path), "--quiet")
+    assert proc.returncode == 2
+    assert "world must be 'flat' or 'orchard'" in proc.stderr
+    assert "crab-square[:S], mixed or icr-sweep" in proc.stderr
+    assert not list(tmp_path.glob("*.log")), "a node was started"
+
+
+def test_preflight_passes_the_packaged_graph_and_catches_unknown_twin_parameters():
+    path = resolve_launch_file("sim")
+    assert parameter_problems(LaunchSpec.from_yaml(path, {"route.route": "mixed"},
+                                                   enable=["route"])) == []
+    problems = parameter_problems(LaunchSpec.from_yaml(path, {"twin.camera_rate": 5.0}))
+    assert len(problems) == 1 and "camera_rate_hz" in problems[0]  # the known names listed
+
+
+@pytest.mark.slow
+def test_a_node_that_dies_mid_drive_has_its_log_tail_printed(tmp_path):
+    logs = tmp_path / "logs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:6x4",
+         "--log-dir", str(logs), "--no-report", "--json", "--timeout", "120"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        route_log = logs / "route.log"
+        while time.monotonic() < deadline and "driving" not in (
+                route_log.read_text() if route_log.exists() else ""):
+            time.sleep(0.5)
+        assert "driving" in route_log.read_text(), "the route never started"
+        pid = json.loads((logs / "launch.json").read_text())["nodes"]["route"]["pid"]
+        os.kill(pid, signal.SIGKILL)  # our own child: the drive's route follower
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1
+    assert f"last lines of {Path(logs) / 'route.log'}" in err
+    assert "[route] " in err and "driving" in err  # the route's own log lines, quoted
