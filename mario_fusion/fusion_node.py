@@ -85,8 +85,10 @@ class FusionNode(Node):
                      f"{', '.join(cfg.ignored_parameters)}")
         for note in cfg.warnings:
             log.warning(note)
-        if not cfg.sensors:
-            log.warning("no sources configured (odom0, imu0, pose0, twist0): nothing to fuse")
+        if not any(any(s.mask) for s in cfg.sensors):  # a filter of nothing publishes noise
+            msg = ("no sources configured (odom0, imu0, pose0, twist0): nothing to fuse; give "
+                   "a config, e.g. --params-file mario_fusion/config/wo_imu.yaml")
+            raise FusionConfigError(msg)
         if cfg.publish_tf:
             log.warning("publish_tf is true but tf2 is not available here: no transform is "
                         "broadcast; the estimate is on /odometry/filtered")

@@ -94,6 +94,19 @@ def _orchard_for(route: str) -> dict[str, Any]:
             "twin.row_spacing_m": float(loop.row_spacing_m)}
 
 
+def default_fusion_config(stereo: bool) -> str:
+    """The fusion set-up a drive (and a replay) uses unless told: SVO + WO + IMU with a
+    stereo pair, WO + IMU without (thesis Table 8.1; mario_fusion/config/NAME.yaml)."""
+    return "svo_wo_imu" if stereo else "wo_imu"
+
+
+def fusion_config_path(name: str) -> Path:
+    """mario_fusion/config/NAME.yaml."""
+    import mario_fusion
+
+    return Path(mario_fusion.__file__).parent / "config" / f"{name}.yaml"
+
+
 def _fusion_params(name: str) -> dict[str, Any]:
     import mario_fusion
     from mario_tools.launcher import read_params_file
@@ -142,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     world = _world_for(args.route, args.world)
     enable = ["route"]
     camera = args.camera != "off"
-    fusion_cfg = args.fusion or ("svo_wo_imu" if camera else "wo_imu")
+    fusion_cfg = args.fusion or default_fusion_config(camera)
     if camera:
         enable.append("vo")
     try:

@@ -229,6 +229,18 @@ def pipeline_entries(names: Sequence[str]) -> list[tuple[str, str, str | None]]:
     return out
 
 
+def with_default_configs(names: Sequence[str], bag_topics: set[str]) -> list[str]:
+    """A bare ``fusion`` gets the configuration a drive would use: SVO + WO + IMU when the
+    bag has the stereo pair (and VO runs) or VO odometry, WO + IMU otherwise."""
+    from mario_tools.drive import default_fusion_config, fusion_config_path
+
+    bare = [n.strip() for n in names]
+    vo = "vo" in bare or "/vo/odom" in bag_topics
+    stereo = vo and ("/vo/odom" in bag_topics or "/stereo/left/image_rect" in bag_topics)
+    cfg = fusion_config_path(default_fusion_config(stereo))
+    return [f"fusion={cfg}" if n == "fusion" else n for n in bare]
+
+
 class Pipeline:
     """The ``--pipeline`` nodes: through :mod:`mario_tools.launcher` (logs, parent-death
     signal, process groups) when it is there, else plain ``python -m`` subprocesses."""
@@ -307,8 +319,9 @@ def run_replay(bag: str, rate: float = 1.0, topics: Sequence[str] | None = None,
                ros_args: Sequence[str] = (), wait_for_subscribers: int = 0
                ) -> tuple[int, dict[str, Any]]:
     """Replay ``bag``; (exit status, summary). Bag errors are the caller's (BagError)."""
-    nodes = Pipeline(pipeline)  # unknown nodes / missing params fail before anything starts
     reader = BagReader(bag)
+    pipeline = with_default_configs(pipeline, set(reader.topics))
+    nodes = Pipeline(pipeline)  # unknown nodes / missing params fail before anything starts
     for w in reader.warnings:
         _log(f"warning: {w}")
     nodes.start()
