@@ -5,9 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from mario_base.errors import ParamsError
 from mario_base.kinematics import icr_from_twist, inverse_kinematics, wheel_velocities
 from mario_base.params import BaseParams
 from mario_base.singularity import (
@@ -16,6 +18,8 @@ from mario_base.singularity import (
     correct_icr,
     deltas_at,
     disc_inputs,
+    edge_weight,
+    fade_at_edge,
     fuzzy_deltas,
     geometric_deltas,
     no_memory,
@@ -114,28 +118,112 @@ def _path_across_disc(offset_m: float, n: int = 400) -> np.ndarray:
     return w2 + offset_m * u + s[:, None] * perp
 
 
-def _run_path(icrs: np.ndarray, method: str = "fuzzy") -> np.ndarray:
+def _run_path(icrs: np.ndarray, method: str = "fuzzy", fraction: float = 0.0) -> np.ndarray:
+    """Corrected ICRs along a path, with eq 5.6's memory; ``fraction`` > 0 fades the
+    correction in at the disc edge as the base does (singular_blend_fraction)."""
     side = no_memory(1)
     out = []
     for icr in icrs:
         res = correct_icr(icr[None, :], W, Q, side, method)
         side = res.side
+        if fraction > 0:
+            res = fade_at_edge(icr[None, :], res, W, Q, fraction)
         out.append(res.icr_corrected_m[0])
     return np.array(out)
 
 
+def _step_bound_m(step_m: float, fraction: float) -> float:
+    """Largest move of the corrected ICR for a raw-ICR step ``step_m`` if the correction is
+    continuous: the step itself, the fade's weight changing by at most 1.5/(f·q) per metre
+    (smoothstep) times the largest correction 2q, and the correction itself changing by at
+    most its range 2q across one disc radius q."""
+    return step_m * (1.0 + 1.5 / (fraction * Q) * 2 * Q + 2.0)
+
+
 def test_corrected_path_is_continuous_and_keeps_one_side():
-    for offset in (-0.03, 0.0, 0.03):
+    f = P.singular_blend_fraction
+    for offset in (-0.06, -0.03, 0.0, 0.03, 0.06):
         icrs = _path_across_disc(offset)
-        out = _run_path(icrs)
+        step = float(np.linalg.norm(icrs[1] - icrs[0]))
+        out = _run_path(icrs, fraction=f)
         jumps = np.linalg.norm(np.diff(out, axis=0), axis=1)
-        assert jumps.max() < 2 * Q                     # never more than the disc
+        assert jumps.max() <= _step_bound_m(step, f), offset   # 8 steps = 0.1 q here
         r, _ = disc_inputs(out, W)
-        inside = np.linalg.norm(icrs - W[1], axis=1) < Q
-        # while in the disc the corrected ICR stays near the border and on one side of W
-        radial = np.linalg.norm(out[inside], axis=1) - np.linalg.norm(W[1])
+        core = np.linalg.norm(icrs - W[1], axis=1) < (1 - f) * Q
+        if not core.any():  # a path that only grazes the outer ring
+            continue
+        # inside the fade's inner edge the thesis's correction is whole: near the border
+        # and on one side of W
+        radial = np.linalg.norm(out[core], axis=1) - np.linalg.norm(W[1])
         assert np.all(np.sign(radial) == np.sign(radial[0]))
-        assert np.max(np.abs(r[inside, 1] - Q)) < 0.35 * Q
+        assert np.max(np.abs(r[core, 1] - Q)) < 0.35 * Q
+
+
+def test_the_unfaded_correction_jumps_at_the_disc_edge():
+    """Why the base fades: Table 5.2 alone moves an ICR just inside the edge by up to
+    0.75 q, so the raw corrected path jumps where the ICR enters the disc."""
+    icrs = _path_across_disc(0.0)
+    step = float(np.linalg.norm(icrs[1] - icrs[0]))
+    jumps = np.linalg.norm(np.diff(_run_path(icrs), axis=0), axis=1)
+    assert jumps.max() > _step_bound_m(step, 0.6)
+    assert jumps.max() > 0.5 * Q
+
+
+def test_edge_weight_is_a_smoothstep_from_the_edge_to_the_inner_fraction():
+    f = 0.6
+    r = np.array([Q, 1.2 * Q, (1 - f) * Q, 0.0, (1 - f / 2) * Q])
+    np.testing.assert_allclose(edge_weight(r, Q, f), [0.0, 0.0, 1.0, 1.0, 0.5], atol=1e-12)
+    grid = np.linspace(0.0, Q, 201)
+    w = edge_weight(grid, Q, f)
+    assert np.all(np.diff(w) <= 1e-15)                         # falls monotonically to the edge
+    slope = np.abs(np.diff(w) / np.diff(grid))
+    assert slope.max() <= 1.5 / (f * Q) * (1 + 1e-3)           # smoothstep's steepest slope
+    assert slope[-1] < 0.05 * slope.max()                      # flat where it meets the edge
+    ring = grid > (1 - f) * Q
+    assert slope[ring[1:]][0] < 0.05 * slope.max()            # and where it meets the core
+
+
+def test_singular_blend_fraction_fades_only_the_outer_ring():
+    """avoid_singularity with the fade: the raw correction from r ≤ (1 − f) q inwards (the
+    Fig 5.7 case included), the raw ICR at the edge, a blend between; 0 turns it off."""
+    f = 0.6
+    faded = BaseParams(singular_blend_fraction=f)
+    raw = BaseParams(singular_blend_fraction=0.0)
+    u = W[1] / np.linalg.norm(W[1])
+    for r_q, expected_w in ((0.2, 1.0), (0.4, 1.0), (0.7, None), (0.999, 0.0)):
+        icr = W[1] - r_q * Q * u
+        tw = np.array([icr[1] * 0.5, -icr[0] * 0.5, 0.5])       # ICR at icr, θ̇ = 0.5
+        _, icr_raw, res_f = avoid_singularity(tw, faded, no_memory())
+        _, _, res_r = avoid_singularity(tw, raw, no_memory())
+        w = edge_weight(np.array([r_q * Q]), Q, f)[0]
+        if expected_w is not None:
+            assert w == pytest.approx(expected_w, abs=1e-3)
+        np.testing.assert_allclose(res_f.icr_corrected_m[0],
+                                   icr_raw[0] + w * (res_r.icr_corrected_m[0] - icr_raw[0]),
+                                   atol=1e-12)
+        if expected_w is None:  # the blend really is between the two
+            assert 0.05 < w < 0.95
+            assert not np.allclose(res_f.icr_corrected_m[0], res_r.icr_corrected_m[0])
+    _, _, at_axis = avoid_singularity(FIG_5_7, faded, no_memory())
+    _, _, at_axis_raw = avoid_singularity(FIG_5_7, raw, no_memory())
+    np.testing.assert_allclose(at_axis.icr_corrected_m, at_axis_raw.icr_corrected_m)
+    with pytest.raises(ParamsError, match="singular_blend_fraction"):
+        BaseParams(singular_blend_fraction=1.5)
+
+
+def test_fuzzy_border_error_within_the_output_terms_resolution():
+    """Table 5.2's seven output terms span δ ∈ [0, 2q]: s = q/3 apart. A centroid between
+    two adjacent terms is within s of the exact move where the rule is within one term of
+    the geometry (45 of 49 cells): mean error under s/3, the entry side (the smaller move,
+    eq 5.6) within 1.25 s, either side within 2 s. A table read with ρ mirrored, or an
+    output scaled wrong, breaks these (the old check, worst <= 2 q, could not fail)."""
+    from mario_tools.plots.singularity import border_errors
+
+    s = Q / 3
+    fig = border_errors(P, math.radians(5.0), 41)
+    assert fig["border_error_mean_m"] < s / 3
+    assert fig["entry_side_border_error_worst_over_q"] * Q < 1.25 * s
+    assert fig["border_error_worst_m"] < 2 * s
 
 
 def test_geometric_method_puts_the_icr_exactly_on_the_border():

@@ -34,7 +34,7 @@ def test_plot_singularity_writes_pngs_and_reports_the_border_error(tmp_path, cap
     assert math.isclose(fig["icr_m"][0], 0.188, abs_tol=1e-3)
     # the fuzzy estimate is approximate (thesis: "not directed exactly on the border")
     assert 0.0 < result["border_error_mean_over_q"] < 0.2
-    assert result["border_error_worst_over_q"] <= 2.0
+    assert result["border_error_worst_over_q"] < 2 / 3  # 2 output terms (test_singularity)
     assert result["grid"]["rho_deg"][0] == 5.0
     assert result["fig_5_6_max_step_m"] < 2 * q
 
