@@ -74,6 +74,7 @@ class BaseControllerNode(Node):
         self._seeded = False
         self._twist = np.zeros(3)
         self._cmd_received_s: float | None = None
+        self._deferred = False  # lockstep: a /cmd_vel waits for its tick's /clock
         self._measured_steer: np.ndarray | None = None
         self._measured_at_s: float | None = None
         self._last_reading: conv.JointReading | None = None
@@ -88,10 +89,12 @@ class BaseControllerNode(Node):
         self._pub_odom = self.create_publisher(Odometry, "/wheel/odom", _RELIABLE)
         self._pub_icr = self.create_publisher(PointStamped, "/base/icr", _RELIABLE)
         self._pub_icr_c = self.create_publisher(PointStamped, "/base/icr_corrected", _RELIABLE)
-        self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, _LATEST)
+        # /joint_states first: an executor takes ready messages in creation order, so a
+        # reading and a /cmd_vel that wait together step the controller reading first
         self.create_subscription(JointState, "/joint_states", self._on_joint_states,
                                  qos_profile_sensor_data)
-        self.create_timer(p.control_period_s, self._on_timer)
+        self.create_subscription(Twist, "/cmd_vel", self._on_cmd_vel, _LATEST)
+        self.create_timer(p.control_period_s, self._on_control_timer)
         self.get_logger().info(
             f"base controller at {p.control_rate_hz:g} Hz, "
             f"cmd_vel timeout {p.cmd_vel_timeout_s:g} s, "
@@ -116,8 +119,21 @@ class BaseControllerNode(Node):
             twist = np.zeros(3)
         self._twist = twist
         self._cmd_received_s = self._now_s()
-        if self.params.command_on_cmd_vel:
+        if self.params.lockstep and self._last_tick_s is not None and \
+                self._cmd_received_s <= self._last_tick_s:
+            self._deferred = True  # came before its tick's /clock: step when the tick comes
+        elif self.params.command_on_cmd_vel or self.params.lockstep:
             self._on_timer()
+
+    def _on_control_timer(self) -> None:
+        p = self.params
+        if p.lockstep and self._deferred:
+            self._deferred = False
+            self._cmd_received_s = self._now_s()  # it is this tick's command
+        elif (p.lockstep and self._cmd_received_s is not None
+                and self._now_s() - self._cmd_received_s < 1.5 * p.control_period_s):
+            return  # lockstep: this tick's /cmd_vel steps the controller, not the timer
+        self._on_timer()
 
     def _on_joint_states(self, msg: JointState) -> None:
         try:

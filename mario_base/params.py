@@ -67,6 +67,10 @@ class BaseParams:
     #: Also run a control step the moment a new /cmd_vel arrives (not only on the timer):
     #: up to one control period less latency; more traffic to the actuators.
     command_on_cmd_vel: bool = False
+    #: Lockstep simulation: step once per /cmd_vel, the timer only while /cmd_vel is late
+    #: (older than 1.5 control periods), so each command comes from its own tick's twist
+    #: and two same-seed drives agree (docs/sim.md).
+    lockstep: bool = False
     #: Odometry covariance growth: position variance per metre driven (m²/m), heading
     #: variance per radian turned and per metre driven (rad²/rad, rad²/m).
     odom_var_xy_per_m: float = 4e-4
@@ -108,7 +112,8 @@ class BaseParams:
                 msg = f"{name} must be finite and {kind}, got {value!r}"
                 raise ParamsError(msg)
             object.__setattr__(self, name, float(value))
-        for name in ("singularity_avoidance", "alignment_scaling", "command_on_cmd_vel"):
+        for name in ("singularity_avoidance", "alignment_scaling", "command_on_cmd_vel",
+                     "lockstep"):
             if not isinstance(getattr(self, name), bool):
                 msg = f"{name} must be true or false, got {getattr(self, name)!r}"
                 raise ParamsError(msg)

@@ -13,7 +13,8 @@ import time
 from dataclasses import fields
 
 import rclpy
-from geometry_msgs.msg import Twist
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -46,6 +47,8 @@ class TwinNode(Node):
         # with wait_for_commands_s: also hold until this many nodes listen to ground truth
         # (a drive's route follower and its recorder), so nobody misses the start
         self.declare_parameter("wait_for_listeners", 0)
+        # also hold until each TOPIC has N subscribers ("TOPIC:N"): fusion, VO, a recorder
+        self.declare_parameter("wait_for_subscribers", [""])
         self.declare_parameter("lockstep", False)
         self.declare_parameter("lockstep_topics", ["/joint_commands:0.04"])
         self.declare_parameter("lockstep_max_wait_s", 2.0)
@@ -53,6 +56,8 @@ class TwinNode(Node):
         self.params = TwinParams.from_mapping(values)
         self.wait_for_commands_s = float(self.get_parameter("wait_for_commands_s").value)
         self.wait_for_listeners = int(self.get_parameter("wait_for_listeners").value)
+        self.wait_for_subscribers = parse_topic_counts(
+            [i for i in self.get_parameter("wait_for_subscribers").value if i])
         self.lockstep = bool(self.get_parameter("lockstep").value)
         self.lockstep_leads = parse_lockstep_topics(
             list(self.get_parameter("lockstep_topics").value))
@@ -80,7 +85,7 @@ class TwinNode(Node):
             for topic in self.lockstep_leads:
                 if topic != "/joint_commands":
                     self._subs.append(self.create_subscription(
-                        _LOCKSTEP_TYPES[topic], topic, lambda _m, t=topic: self._heard(t),
+                        _LOCKSTEP_TYPES[topic], topic, lambda m, t=topic: self._heard(t, m),
                         _LATEST))
         self._refused = 0
         self.get_logger().info(
@@ -96,11 +101,20 @@ class TwinNode(Node):
                                       throttle_duration_sec=1.0)
             return
         self.twin.command(steer, wheel)
-        self._heard("/joint_commands")
+        self._heard("/joint_commands", msg)
 
-    def _heard(self, topic: str) -> None:
+    def _heard(self, topic: str, msg=None) -> None:
+        """Note a lockstep stream's answer: its header stamp (the sim time the sender
+        computed it for; deterministic), else the sim time it arrived (unstamped /cmd_vel)."""
         if topic in self.last_heard_s:
-            self.last_heard_s[topic] = self.twin.time_s
+            stamp = getattr(getattr(msg, "header", None), "stamp", None)
+            if stamp is not None:
+                self.last_heard_s[topic] = stamp.sec + stamp.nanosec * 1e-9
+            elif isinstance(msg, DiagnosticStatus):  # VO's report names its frame's stamp
+                ns = next((kv.value for kv in msg.values if kv.key == "stamp_ns"), None)
+                self.last_heard_s[topic] = int(ns) * 1e-9 if ns else self.twin.time_s
+            else:
+                self.last_heard_s[topic] = self.twin.time_s
 
     def take_pending(self) -> None:
         """Run the callbacks of messages already received, without an executor wait.
@@ -121,8 +135,6 @@ class TwinNode(Node):
         """Publish what one tick produced."""
         t = out.time_s
         p = self.params
-        if out.clock:
-            self._pub_clock.publish(Clock(clock=conv.time_to_stamp(t)))
         if out.joints is not None:
             self._pub_joints.publish(conv.joint_sample_to_msg(out.joints, t))
         if out.imu is not None:
@@ -142,8 +154,33 @@ class TwinNode(Node):
                 self._pub_info[side].publish(conv.camera_info_msg(
                     self.twin.camera, t, frame, right=side == "right"))
                 self._pub_img[side].publish(conv.image_to_msg(image, t, frame))
+        # /clock last: a node whose timer fires on this tick has the tick's samples already
+        # (one participant's messages arrive in order), so what it computes does not depend
+        # on which of the two its executor happened to see first
+        if out.clock:
+            if self.lockstep:
+                self._wait_before_clock(out)
+            self._pub_clock.publish(Clock(clock=conv.time_to_stamp(t)))
         for note in out.notes:
             self.get_logger().warning(note)
+
+
+    def _wait_before_clock(self, out) -> None:
+        """Lockstep, lead 0: wait for the answers to this tick's samples (wheel odometry to
+        /joint_states, VO's quality report to the stereo pair) before /clock, so that a
+        node whose timer fires on the tick (fusion) has them whatever the scheduling."""
+        due = [topic for topic, lead in self.lockstep_leads.items()
+               if lead <= 0 and self.last_heard_s[topic] is not None
+               and getattr(out, _ANSWERS[topic]) is not None
+               and self.last_heard_s[topic] < out.time_s - 1e-6]
+        deadline = time.monotonic() + self.lockstep_max_wait_s
+        while due and rclpy.ok() and time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=0.005)
+            due = [t for t in due if self.last_heard_s[t] < out.time_s - 1e-6]
+        for topic in due:
+            self.last_heard_s[topic] = None
+            self.get_logger().info(f"lockstep: {topic} silent for {self.lockstep_max_wait_s} s "
+                                   "wall; no longer waiting for it")
 
 
 def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None:
@@ -153,14 +190,19 @@ def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None
 
     def ready() -> bool:
         return (node.count_publishers("/joint_commands") > 0 and
-                node.count_subscribers("/ground_truth/odom") >= node.wait_for_listeners)
+                node.count_subscribers("/ground_truth/odom") >= node.wait_for_listeners and
+                all(node.count_subscribers(t) >= n for t, n in node.wait_for_subscribers.items()))
 
     while time.monotonic() < deadline and not ready():
         node._pub_clock.publish(Clock(clock=conv.time_to_stamp(0.0)))
         executor.spin_once(timeout_sec=0.05)
 
 
-_LOCKSTEP_TYPES = {"/joint_commands": JointState, "/cmd_vel": Twist, "/vo/odom": Odometry}
+_LOCKSTEP_TYPES = {"/joint_commands": JointState, "/cmd_vel": Twist, "/vo/odom": Odometry,
+                   "/route/cmd_vel_stamped": TwistStamped, "/wheel/odom": Odometry,
+                   "/vo/quality": DiagnosticStatus, "/odometry/filtered": Odometry}
+#: lead-0 streams: the TickOutput field whose samples each one answers
+_ANSWERS = {"/wheel/odom": "joints", "/vo/quality": "stereo"}
 
 
 def parse_lockstep_topics(items: list[str]) -> dict[str, float]:
@@ -177,7 +219,23 @@ def parse_lockstep_topics(items: list[str]) -> dict[str, float]:
         except ValueError:
             msg = f"lockstep_topics entry {item!r}: lead {lead!r} is not a number"
             raise SimConfigError(msg) from None
+        if leads[topic] <= 0 and topic not in _ANSWERS:
+            msg = (f"lockstep_topics entry {item!r}: lead 0 (answer before /clock) is for "
+                   f"{sorted(_ANSWERS)} only")
+            raise SimConfigError(msg)
     return leads
+
+
+def parse_topic_counts(items: list[str]) -> dict[str, int]:
+    """``["/imu/data:1"]`` → {topic: count} (wait_for_subscribers)."""
+    counts = {}
+    for item in items:
+        topic, _, n = item.rpartition(":")
+        if not topic.startswith("/") or not n.isdigit():
+            msg = f"wait_for_subscribers entry {item!r}: expected /TOPIC:COUNT"
+            raise SimConfigError(msg)
+        counts[topic] = int(n)
+    return counts
 
 
 def lockstep_waiting_for(now_s: float, last_heard_s: dict[str, float | None],
@@ -188,7 +246,7 @@ def lockstep_waiting_for(now_s: float, last_heard_s: dict[str, float | None],
     may not exist yet, or may be gone for good.
     """
     return [t for t, heard in last_heard_s.items()
-            if heard is not None and now_s - heard >= leads_s[t]]
+            if heard is not None and leads_s[t] > 0 and now_s - heard >= leads_s[t] - 1e-6]
 
 
 def _wait_for_controller(node: TwinNode, executor: SingleThreadedExecutor) -> None:
@@ -219,6 +277,15 @@ def _wait_for_controller(node: TwinNode, executor: SingleThreadedExecutor) -> No
 def run(node: TwinNode, executor: SingleThreadedExecutor) -> None:
     """The twin's loop: process commands, tick, publish, pace."""
     _wait_for_commands(node, executor)
+    if node.lockstep:
+        # Start every stream whose sender is up held from the first tick, not from its first
+        # answer (the first ticks would run free for however long that took to arrive). The
+        # clock leaves zero first: a node ignoring poses at time zero then takes the first one.
+        for topic in ("/joint_commands", "/route/cmd_vel_stamped", "/wheel/odom",
+                      "/vo/quality"):
+            if topic in node.last_heard_s and node.count_publishers(topic) > 0:
+                node.last_heard_s[topic] = 0.0
+        node._pub_clock.publish(Clock(clock=conv.time_to_stamp(1e-9)))
     rtf = node.params.real_time_factor
     wall0, sim0 = time.monotonic(), node.twin.time_s
     while rclpy.ok():

@@ -47,12 +47,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--log-dir", default=None, help="keep node logs here")
     parser.add_argument("--timeout", type=float, default=None, help="wall-clock limit, s")
     parser.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    parser.add_argument("--repeat", type=int, default=1, metavar="N",
+                        help="N drives (seeds SEED, SEED+1, ...): median, min, max of each figure")
+    parser.add_argument("--same-seed", action="store_true",
+                        help="with --repeat: every drive on SEED (what varies is not the seed)")
 
 
 def _world_for(route: str, world: str | None) -> str:
     if world:
         return world
     return "orchard" if route.startswith("orchard") else "flat"
+
+
+def lockstep_setup() -> dict[str, Any]:
+    """How every headless drive (and ``bench sim``'s lockstep figure) runs the graph: a
+    100 Hz clock, base and route follower, and the twin waiting for each stamped answer to
+    the tick it is on, so two same-seed drives agree (docs/sim.md)."""
+    return {
+        "twin.lockstep": True,
+        "twin.clock_rate_hz": 100.0,  # the base runs at 100 Hz in drives
+        "twin.lockstep_max_wait_s": 10.0,
+        "twin.lockstep_topics": ["/joint_commands:0.01", "/route/cmd_vel_stamped:0.01",
+                                 "/wheel/odom:0"],
+        "route.rate_hz": 100.0,
+        "base.control_rate_hz": 100.0,
+        "base.lockstep": True,  # one step per /cmd_vel: the same command for the same tick
+    }
 
 
 def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
@@ -64,20 +84,18 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
         "twin.real_time_factor": args.rtf,
         "twin.wait_for_commands_s": 30.0,
         "twin.wait_for_listeners": 2,  # the route follower and this drive's monitor
-        "twin.lockstep": True,
-        "twin.clock_rate_hz": 100.0,  # the base runs at 100 Hz in drives
-        "twin.lockstep_max_wait_s": 10.0,
-        "twin.lockstep_topics": ["/joint_commands:0.01", "/cmd_vel:0.01"],
+        **lockstep_setup(),
         "route.route": args.route,
         "route.speed_m_s": args.speed,
-        "route.rate_hz": 100.0,
         "route.start_delay_s": 1.0,
         "base.singularity_avoidance": not args.no_singularity_avoidance,
-        "base.control_rate_hz": 100.0,
     }
-    if args.camera != "off":  # VO keeps up with every frame instead of dropping them
-        o["twin.lockstep_topics"] = [*o["twin.lockstep_topics"],
-                                     f"/vo/odom:{2.5 / args.camera_rate:.3f}"]
+    listeners = 1 + (1 if args.record else 0)  # the node itself, and a recorder
+    o["twin.wait_for_subscribers"] = [f"/imu/data:{listeners}"]  # fusion
+    if args.camera != "off":  # VO answers every frame before the twin goes on
+        o["twin.lockstep_topics"] = [*o["twin.lockstep_topics"], "/vo/quality:0"]
+        o["twin.wait_for_subscribers"] += [f"/stereo/left/image_rect:{listeners}",
+                                           f"/stereo/right/camera_info:{listeners}"]
     if world == "orchard":
         o.update(_orchard_for(args.route))
     return o
@@ -148,7 +166,9 @@ def check_options(args: argparse.Namespace) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run one drive and report it."""
+    """Run one drive and report it (``--repeat N``: N drives, their spread)."""
+    if getattr(args, "repeat", 1) != 1:
+        return run_repeated(args)
     from mario_tools import launcher as lch
     from mario_tools.preflight import parameter_problems
 
@@ -163,6 +183,11 @@ def run(args: argparse.Namespace) -> int:
         overrides = _overrides(args, world)
         try:
             overrides.update(_fusion_params(fusion_cfg))
+            # in lockstep: a filter cycle on every other tick, answered before the twin goes
+            # on (at 30 Hz its cycles fell on ticks that depended on how far it lagged)
+            overrides["fusion.frequency"] = 50.0
+            overrides["twin.lockstep_topics"] = [*overrides["twin.lockstep_topics"],
+                                                 "/odometry/filtered:0.02"]
             enable.append("fusion")
         except ImportError as err:
             progress(f"mario drive: fusion off ({err})")
@@ -234,10 +259,68 @@ def run(args: argparse.Namespace) -> int:
 
         paths = write_drive_report(Path(args.report), record, result, monitor)
         progress(f"mario drive: report in {args.report} ({len(paths)} files)")
-    emit(result, args.json, _human)
+    sink = getattr(args, "result_sink", None)
+    if sink is not None:  # one run of --repeat: the caller reports the spread
+        sink.append(result)
+    else:
+        emit(result, args.json, _human)
     if not args.log_dir and code == 0:
         shutil.rmtree(log_dir, ignore_errors=True)
     return code
+
+
+def run_repeated(args: argparse.Namespace) -> int:
+    """``--repeat N``: N drives one after the other, a progress line each, then one object
+    with ``runs``, ``seeds``, every figure as {median, min, max} and ``each`` (the runs)."""
+    from mario_tools.drive_metrics import spread
+
+    if args.repeat < 1:
+        progress(f"mario drive: --repeat {args.repeat}: expected a number of drives >= 1")
+        return 2
+    seeds = [args.seed if args.same_seed else args.seed + k for k in range(args.repeat)]
+    results: list[dict[str, Any]] = []
+    code = 0
+    for k, seed in enumerate(seeds, start=1):
+        one = argparse.Namespace(**{**vars(args), "repeat": 1, "seed": seed,
+                                    "result_sink": results})
+        if args.report and not args.no_report:
+            one.report = str(Path(args.report) / f"run{k}")
+        if args.log_dir:
+            one.log_dir = str(Path(args.log_dir) / f"run{k}")
+        if args.record:
+            one.record = f"{args.record}_run{k}"
+        t0 = time.monotonic()
+        status = run(one)
+        if status == 2:  # options refused: the same for every run
+            return 2
+        code = code or status
+        line = _human(results[-1]).splitlines() if len(results) == k else ["failed"]
+        progress(f"mario drive: run {k}/{args.repeat} (seed {seed}) in "
+                 f"{time.monotonic() - t0:.0f} s wall: " + "; ".join(
+                     part.strip() for part in line[1:] or line))
+    if not results:
+        return code or 1
+    summary = {"runs": len(results), "seeds": seeds[: len(results)], **spread(results),
+               "each": results}
+    emit(summary, args.json, _human_spread)
+    return code
+
+
+def _human_spread(summary: dict[str, Any]) -> str:
+    lines = [f"MARIO drove {summary['route']} {summary['runs']} times in the "
+             f"{summary['world']} world (seeds {summary['seeds']}): median [min, max]"]
+    for key, label in (("wheel_odom", "wheel odometry"), ("vo", "stereo VO"),
+                       ("vo_corrected", "corrected VO"), ("fused", "EKF fusion")):
+        d = summary.get(key)
+        if isinstance(d, dict) and isinstance(d.get("err_2d_pct"), dict):
+            p = d["err_2d_pct"]
+            lines.append(f"  {label:<15} 2-D drift {p['median']:.2f} % "
+                         f"[{p['min']:.2f}, {p['max']:.2f}] of distance")
+    for key, p in (summary.get("tracking") or {}).items():
+        if isinstance(p, dict):
+            lines.append(f"  tracking {key[:-4]:<6} {p['median']:.2f} % "
+                         f"[{p['min']:.2f}, {p['max']:.2f}]")
+    return "\n".join(lines)
 
 
 def log_tail(path: Path, key: str, lines: int = 12) -> str:

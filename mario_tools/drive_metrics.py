@@ -7,6 +7,7 @@ tracking error = mean |measured − commanded| / mean |commanded|).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -91,3 +92,25 @@ def summarise(record: DriveRecord, wall_s: float) -> dict[str, object]:
             result[key] = {"error": str(err)}
     result["tracking"] = tracking(record)
     return result
+
+
+def spread(results: list[dict[str, Any]]) -> dict[str, Any]:
+    """Several drives' JSON objects → one: each figure becomes {median, min, max} over the
+    runs (``mario drive --repeat``); text keys keep the first run's value; a figure some run
+    lacks (None, or missing) is summarised over the runs that have it, None if none has."""
+    out: dict[str, Any] = {}
+    keys = list(dict.fromkeys(k for r in results for k in r))
+    for key in keys:
+        values = [r.get(key) for r in results]
+        present = [v for v in values if v is not None]
+        if not present:
+            out[key] = None
+        elif all(isinstance(v, dict) for v in present):
+            out[key] = spread(present)
+        elif all(isinstance(v, int | float) and not isinstance(v, bool) for v in present):
+            arr = np.asarray(present, dtype=np.float64)
+            out[key] = {"median": float(np.median(arr)), "min": float(arr.min()),
+                        "max": float(arr.max())}
+        else:
+            out[key] = present[0]
+    return out

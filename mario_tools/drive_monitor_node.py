@@ -192,8 +192,14 @@ class DriveMonitor:
                 np.array(self.cmd)
             start = self.t_start_s
             if len(self.cmd_stamped) > 10:
-                moving = cmd[np.any(np.abs(cmd[:, 1:]) > 1e-6, axis=1)]
+                still = ~np.any(np.abs(cmd[:, 1:]) > 1e-6, axis=1)
+                moving = cmd[~still]
                 start = float(moving[0, 0]) if moving.size else start
+                # the end by the route's own stamps (the step it came to rest), not by when
+                # /route/done happened to arrive here: same drive, same window
+                last = int(np.nonzero(~still)[0][-1]) if moving.size else -1
+                if 0 <= last < len(cmd) - 1 and self.t_end_s is not None:
+                    end = float(cmd[last + 1, 0])
             # a listener that connects late misses the first commands: the drive starts no
             # later than the ground truth first moves (1 mm from where it stood)
             off = np.linalg.norm(gt[:, 1:3] - gt[0, 1:3], axis=1) > 1e-3

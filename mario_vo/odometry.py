@@ -104,6 +104,12 @@ class StereoOdometry:
         """Whether the next pair will be matched against a stored one."""
         return self._ref is not None
 
+    def reseed(self, key: int) -> None:
+        """Take the RANSAC and bucketing draws from (``params.seed``, ``key``) from here on:
+        with the frame's stamp as key a frame's draws no longer depend on how many frames
+        (or failed ones) came before it."""
+        self._rng = np.random.default_rng([self.params.seed, key])
+
     def reset(self) -> None:
         """Forget the reference pair (the next pair initialises); the pose is kept."""
         self._ref = None

@@ -143,6 +143,7 @@ class StereoVoNode(Node):
             return
         if self._vo is None:
             self._vo = StereoOdometry(cam, self.params)
+        self._vo.reseed(stamp_ns)  # draws tied to the frame: same frame, same RANSAC
         try:
             result = self._vo.process(left, right, camera=cam)
         except (VoError, ValueError, np.linalg.LinAlgError) as err:
