@@ -3,8 +3,11 @@
 ``rtf_physics``: the Twin ticking with no ROS at all (the ceiling).
 ``rtf_graph``: the twin node running as fast as it can (headless, unpaced) while the base
 controller and a route follower run against it over DDS: sim seconds per wall second.
-``rtf_graph_lockstep``: the same graph with the twin in lockstep with the controllers, as
-``mario drive`` runs it (every command stream answered before sim time moves on).
+``rtf_graph_lockstep``: the same graph with the twin in lockstep with the controllers, set
+up exactly as ``mario drive`` runs it (:func:`mario_tools.drive.lockstep_setup`: 100 Hz
+clock, base and route, every stamped answer waited for), without fusion or VO.
+``rtf_graph`` keeps the packaged graph's rates (50 Hz clock, base and route at their
+config rates) with the twin unpaced.
 """
 
 from __future__ import annotations
@@ -51,11 +54,14 @@ def graph_rtf(world: str, wall_s: float, lockstep: bool) -> float:
     from rosgraph_msgs.msg import Clock
 
     from mario_tools import launcher as lch
+    from mario_tools.drive import lockstep_setup
     from mario_tools.ros_env import apply_to_current_process
 
-    overrides: dict[str, Any] = {"twin.world": world, "twin.lockstep": lockstep,
+    overrides: dict[str, Any] = {"twin.world": world, "twin.real_time_factor": 0.0,
                                  "twin.wait_for_commands_s": 30.0,
                                  "route.route": "rectangle:25x15", "route.speed_m_s": 0.5}
+    if lockstep:  # exactly the drives' set-up: 100 Hz clock, base, route; stamped answers
+        overrides.update(lockstep_setup())
     spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=["route"])
     log_dir = tempfile.mkdtemp(prefix="mario-bench-sim-")
     launcher = lch.Launcher(spec, log_dir)

@@ -10,7 +10,9 @@ domain_id: auto
 discovery: localhost
 use_sim_time: true
 nodes:
-  twin:   {node: twin, params_file: mario_sim/config/twin.yaml, params: {world: orchard}}
+  # wall-clock pace: a person, a joystick or any wall-clock source in the loop sends /cmd_vel
+  # at a wall rate (drives and benches set real_time_factor 0 and run in lockstep instead)
+  twin:   {node: twin, params_file: mario_sim/config/twin.yaml, params: {world: orchard, real_time_factor: 1.0}}
   base:   {node: base, params_file: mario_base/config/base.yaml}
   route:  {node: route, required: true, enabled: false}   # exits 0 when the route is done
   joy:    {node: joy, name: joy_node, params_file: mario_teleop/config/teleop.yaml, respawn: true, respawn_delay_s: 2.0, enabled: false}  # a pad may come and go
@@ -18,8 +20,8 @@ nodes:
   vo:     {node: vo, enabled: false}
   fusion: {node: fusion, params_file: mario_fusion/config/wo_imu.yaml, enabled: false}  # thesis case C
   foxglove: {module: mario_tools.viz_node, enabled: false}  # live view on ws://127.0.0.1:8765
-# --viz: the Foxglove live view, the twin at wall-clock pace (watchable) with its stereo pair
-# rendered so the view has images to show.
+# --viz: the Foxglove live view, with the twin's stereo pair rendered so the view has images
+# to show.
 viz:
   twin: {real_time_factor: 1.0, camera: vga}
   foxglove: {}
