@@ -14,17 +14,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import rclpy
+from geometry_msgs.msg import PointStamped, Twist
+from nav_msgs.msg import Odometry
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
 
-rclpy = pytest.importorskip("rclpy")
-from geometry_msgs.msg import PointStamped, Twist  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-
-from mario_base import ros_conversions as conv  # noqa: E402
-from mario_tools.ros_env import free_domain_id, graph_env  # noqa: E402
+from mario_base import ros_conversions as conv
+from mario_tools.ros_env import free_domain_id, graph_env
 
 pytestmark = pytest.mark.slow
 REPO = Path(__file__).resolve().parents[2]

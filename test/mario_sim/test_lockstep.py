@@ -4,10 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-rclpy = pytest.importorskip("rclpy")
-
-from mario_sim.errors import SimConfigError  # noqa: E402
-from mario_sim.twin_node import lockstep_waiting_for, parse_lockstep_topics  # noqa: E402
+from mario_sim.errors import SimConfigError
+from mario_sim.twin_node import lockstep_waiting_for, parse_lockstep_topics
 
 LEADS = {"/joint_commands": 0.04, "/cmd_vel": 0.12}
 

@@ -296,7 +296,6 @@ def test_peer_ros1_bag_replays_over_dds(shared_data: Path, tmp_path: Path,
 
 def test_replay_pipeline_records_the_fused_estimate(tmp_path: Path, ros_domain: int) -> None:
     """replay --pipeline fusion=wo_imu.yaml --record OUT, then eval sees the `fused` row."""
-    pytest.importorskip("mario_fusion.fusion_node")
     config = Path(__file__).resolve().parents[2] / "mario_fusion" / "config" / "wo_imu.yaml"
     if not config.is_file():
         pytest.skip(f"{config} is absent")

@@ -39,7 +39,7 @@ def test_short_camera_drive_reports_vo_and_fusion(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:4x2",
          "--speed", "0.5", "--camera", "vga", "--camera-rate", "5", "--json", "--no-report"],
-        capture_output=True, text=True, timeout=900, check=False)
+        capture_output=True, text=True, timeout=280, check=False)  # < pytest 300 s
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout)
     assert result["distance_m"] == pytest.approx(12.0, rel=0.05)
@@ -54,7 +54,8 @@ def test_short_camera_drive_reports_vo_and_fusion(tmp_path):
 def _icr_sweep(*extra: str) -> dict:
     proc = subprocess.run(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "icr-sweep", "--json",
-         "--no-report", *extra], capture_output=True, text=True, timeout=600, check=False)
+         "--no-report", *extra], capture_output=True, text=True, timeout=140,  # two in one test
+        check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout)
 

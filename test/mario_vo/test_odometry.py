@@ -181,9 +181,9 @@ def test_sudden_motion_change_falls_back_to_the_sparse_pass(renderer: CorridorRe
 
 @pytest.mark.slow
 def test_on_rendered_twin_frames() -> None:
-    """Frames of the MuJoCo twin's orchard (mario_sim renders them; skips without it).
+    """Frames of the MuJoCo twin's orchard (mario_sim renders them).
     Measured: 1.3 mm median / 2.4 mm max translation error per 3-5 cm step, 0.6 mrad."""
-    scenes = pytest.importorskip("mario_sim.stereo_scenes")
+    from mario_sim import stereo_scenes as scenes
     seq = scenes.render_stereo_sequence("vga", 3, 0)
     vo = StereoOdometry(CAM)
     vo.process(seq[0][0], seq[0][1])
