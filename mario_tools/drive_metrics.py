@@ -114,3 +114,26 @@ def spread(results: list[dict[str, Any]]) -> dict[str, Any]:
         else:
             out[key] = present[0]
     return out
+
+
+def joint_figures(joints: NDArray[np.float64], kind: str, t_start_s: float,
+                  t_end_s: float) -> dict[str, float]:
+    """Largest steering rate and smallest wheel speed while driving, from joint samples.
+
+    ``joints`` (N, 9): t, 4 steering angles (rad), 4 wheel rates (rad/s), as the base sent
+    them on /joint_commands (``kind`` "sent") or the twin's encoders report them on
+    /joint_states ("measured"). Rates are finite differences between samples.
+    """
+    j = joints[(joints[:, 0] >= t_start_s) & (joints[:, 0] <= t_end_s)]
+    out: dict[str, float] = {}
+    if j.shape[0] < 2:
+        return out
+    dt = np.diff(j[:, 0])
+    ok = dt > 1e-6
+    rates = np.abs(np.diff(j[:, 1:5], axis=0))[ok] / dt[ok, None]
+    if rates.size:
+        out[f"max_{kind}_steer_rate_rad_s"] = float(rates.max())
+    moving = np.abs(j[:, 5:9]).max(axis=1) > 0.5  # while the base is driving
+    if moving.any():
+        out[f"min_{kind}_wheel_speed_rad_s"] = float(np.abs(j[moving, 5:9]).min())
+    return out

@@ -27,6 +27,7 @@ from mario_tools.drive_metrics import DriveRecord
 from mario_tools.metrics import Trajectory
 
 _RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+_SENSOR = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 ESTIMATE_TOPICS = ("/wheel/odom", "/vo/odom", "/vo/odom_corrected", "/odometry/filtered")
@@ -71,6 +72,7 @@ class DriveMonitor:
         self.est: dict[str, list[list[float]]] = {t: [] for t in ESTIMATE_TOPICS}
         self.cmd: list[list[float]] = []
         self.joint_cmd: list[list[float]] = []
+        self.joint_state: list[list[float]] = []
         self.icr: dict[str, list[list[float]]] = {"/base/icr": [], "/base/icr_corrected": []}
         self.vo_quality: list[dict[str, str]] = []
         self.t_start_s: float | None = None
@@ -88,6 +90,7 @@ class DriveMonitor:
         self.cmd_stamped: list[list[float]] = []
         if icr:  # 300 messages/s more: only when the drive reports singularity figures
             n.create_subscription(JointState, "/joint_commands", self._on_joint_cmd, _RELIABLE)
+            n.create_subscription(JointState, "/joint_states", self._on_joint_state, _SENSOR)
             for topic in self.icr:
                 n.create_subscription(PointStamped, topic,
                                       lambda m, t=topic: self._on_icr(t, m), _RELIABLE)
@@ -137,6 +140,10 @@ class DriveMonitor:
         t = _stamp(msg) or self._now()
         with self._lock:
             self.joint_cmd.append([t, *msg.position[:4], *msg.velocity[4:8]])
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        with self._lock:  # t, 4 steering angles (rad), 4 wheel rates (rad/s): the twin's
+            self.joint_state.append([_stamp(msg), *msg.position[:4], *msg.velocity[4:8]])
 
     def _on_icr(self, topic: str, msg: PointStamped) -> None:
         with self._lock:
@@ -228,6 +235,14 @@ class DriveMonitor:
                                       record.t_start_s, record.t_end_s, record.cmd,
                                       avoidance=self.avoidance)
             if fig:
+                from mario_tools.drive_metrics import joint_figures
+
+                # what the base commanded and what the servos and wheels did, measured
+                fig.update(joint_figures(np.array(self.joint_cmd), "sent",
+                                         record.t_start_s, record.t_end_s))
+                if len(self.joint_state) >= 2:
+                    fig.update(joint_figures(np.array(sorted(self.joint_state)), "measured",
+                                             record.t_start_s, record.t_end_s))
                 out["singularity"] = fig
         return out
 

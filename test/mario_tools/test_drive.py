@@ -73,6 +73,11 @@ def test_icr_sweep_with_and_without_singularity_avoidance():
     assert on["min_wheel_speed_rad_s"] > 0.02
     # the steering rate the motion asks for: within the DRS-0101's 6.3 rad/s only with it
     assert on["max_steer_rate_rad_s"] < 6.3 < off["max_steer_rate_rad_s"]
+    # measured on the drive: what the servos and wheels did (/joint_states), beside what the
+    # base sent (/joint_commands); the servo's own trajectory generator keeps to 6.3 rad/s
+    # (+ one 0.325° encoder tick per 20 ms sample of finite-difference noise)
+    assert on["max_measured_steer_rate_rad_s"] < 6.3 + 0.3
+    assert on["min_measured_wheel_speed_rad_s"] > off["min_measured_wheel_speed_rad_s"]
     for result in (with_avoidance, without):
         assert result["tracking"]["wz_pct"] < 10.0
         assert result["singularity"]["max_sent_steer_rate_rad_s"] <= 6.31  # the rate limit

@@ -12,6 +12,7 @@ import math
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from mario_sim.errors import SimConfigError
@@ -68,7 +69,7 @@ def test_spread_gives_median_min_max_beside_each_figure():
 def test_two_same_seed_drives_agree_to_a_tenth_of_a_percent():
     """`mario drive --repeat 2 --same-seed --json`: min and max of every figure agree."""
     proc = subprocess.run([sys.executable, "-m", "mario_tools.cli", "drive", "--route",
-                           "rectangle:2x1", "--seed", "3", "--repeat", "2", "--same-seed",
+                           "crab-square:1", "--seed", "3", "--repeat", "2", "--same-seed",
                            "--json", "--no-report"], capture_output=True, text=True,
                           timeout=280, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -78,10 +79,24 @@ def test_two_same_seed_drives_agree_to_a_tenth_of_a_percent():
     a, b = (flatten(r) for r in summary["each"])
     assert a.keys() == b.keys()
     figures = [k for k in a if k.split(".")[0] not in _WALL]
-    assert {"distance_m", "wheel_odom.rmse_2d_m", "fused.rmse_2d_m", "tracking.vx_pct"} <= set(
+    assert {"distance_m", "wheel_odom.rmse_2d_m", "fused.rmse_2d_m", "tracking.vy_pct"} <= set(
         figures)
     off = {k: (a[k], b[k]) for k in figures
            if not math.isclose(a[k], b[k], rel_tol=1e-3, abs_tol=1e-9)}
     assert not off, f"same seed, different figures: {off}"
     med = summary["wheel_odom"]["rmse_2d_m"]
     assert med["min"] <= med["median"] <= med["max"]
+
+
+def test_joint_figures_from_sent_and_measured_samples():
+    from mario_tools.drive_metrics import joint_figures
+
+    t = np.arange(0.0, 1.0, 0.01)
+    steer = np.where(t < 0.5, 0.0, 6.0 * (t - 0.5))          # 6 rad/s ramp from 0.5 s
+    wheel = np.where(t < 0.2, 0.0, 2.0)                       # driving from 0.2 s
+    wheel2 = np.where((t > 0.6) & (t < 0.7), 0.3, wheel)      # wheel 2 slows while it crosses
+    joints = np.column_stack([t, steer, steer, steer, steer, wheel, wheel2, wheel, wheel])
+    fig = joint_figures(joints, "measured", 0.1, 0.9)
+    assert fig["max_measured_steer_rate_rad_s"] == pytest.approx(6.0)
+    assert fig["min_measured_wheel_speed_rad_s"] == pytest.approx(0.3)
+    assert joint_figures(joints[:1], "sent", 0.0, 1.0) == {}
