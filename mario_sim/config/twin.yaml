@@ -18,3 +18,25 @@
     image_encoding: mono8   # mono8 | rgb8
     image_noise_std: 2.0
     command_timeout_s: 0.5  # the motor controllers' own watchdog
+    # IMU (eqs 4.1-4.2, 9-DOF Razor): white noise per sample, Gauss-Markov bias sigma and tau
+    gyro_noise_rad_s: 0.004
+    gyro_bias_rad_s: 0.002
+    gyro_bias_tau_s: 300.0
+    accel_noise_m_s2: 0.04
+    accel_bias_m_s2: 0.02
+    accel_bias_tau_s: 300.0
+    attitude_noise_rad: 0.004   # AHRS roll / pitch white noise
+    yaw_noise_rad: 0.006
+    yaw_error_rad: 0.015        # slowly wandering heading error (magnetic disturbance)
+    yaw_error_tau_s: 120.0
+    # RTK GPS (Piksi) noise and the datum of the fix
+    gps_horizontal_noise_m: 0.015
+    gps_vertical_noise_m: 0.03
+    datum_latitude_deg: 53.3811
+    datum_longitude_deg: -6.599
+    datum_altitude_m: 60.0
+    # lockstep: hold sim time until each command stream answered (mario drive turns it on,
+    # with its own topics and leads: mario_tools.drive.lockstep_setup, docs/sim.md)
+    lockstep: false
+    lockstep_topics: ["/joint_commands:0.04"]   # TOPIC:LEAD_S; lead 0 = answer before /clock
+    lockstep_max_wait_s: 2.0
