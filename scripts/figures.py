@@ -1,0 +1,315 @@
+"""Regenerate the README's "Measured figures" tables: run every command, write the table.
+
+    uv run python scripts/figures.py                      # everything (hours on 2 cores)
+    uv run python scripts/figures.py --only drives        # one section (drives, data, benches)
+    uv run python scripts/figures.py --quick              # short stand-ins: checks the script
+    uv run python scripts/figures.py --write-readme       # also replace README's table block
+
+Each command runs as ``uv run mario ... --json`` (the README's own form) in a subprocess;
+its JSON goes to OUT/runs/NAME.json, so an interrupted run resumes where it stopped (a
+command whose JSON is there is not run again unless --force). Figures that spread run
+``--repeat N`` and are shown as median [min, max]. OUT/figures.md is the table the README
+embeds between its ``figures:begin``/``figures:end`` markers and OUT/figures.json holds
+every figure with the machine, date and load it was measured under.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+BEGIN, END = "<!-- figures:begin -->", "<!-- figures:end -->"
+
+
+@dataclass(frozen=True)
+class Row:
+    """One table row: a command, how to read its figure from the JSON, the thesis column."""
+
+    name: str                      # file stem under OUT/runs
+    argv: tuple[str, ...]          # after `mario`, without --json
+    figure: str                    # what the MARIO column shows
+    read: Callable[[dict[str, Any]], str]
+    thesis: str = "–"
+    quick: tuple[str, ...] | None = None  # stand-in argv for --quick (None: skipped)
+    shown: str | None = None       # the command as the table prints it (default: argv)
+    extra: tuple[str, ...] = field(default_factory=tuple)  # argv the table leaves out
+
+
+def _get(d: Any, path: str) -> Any:
+    for part in path.split("."):
+        d = d.get(part) if isinstance(d, dict) else None
+    return d
+
+
+def _fmt(value: Any, unit: str = "", digits: int = 2) -> str:
+    """A figure; {median, min, max} as 'median [min, max]'."""
+    if isinstance(value, dict) and "median" in value:
+        return (f"{value['median']:.{digits}f} [{value['min']:.{digits}f}, "
+                f"{value['max']:.{digits}f}]{unit}")
+    if isinstance(value, int | float):
+        return f"{value:.{digits}f}{unit}"
+    return "–"
+
+
+def _join(*parts: str) -> str:
+    return " / ".join(parts)
+
+
+def _agree(d: dict[str, Any], *keys: str) -> str:
+    """Same-seed agreement: largest relative min-max gap of the figures, percent."""
+    gaps = []
+    for key in keys:
+        v = _get(d, key)
+        if isinstance(v, dict) and v.get("median"):
+            gaps.append(abs(v["max"] - v["min"]) / abs(v["median"]) * 100)
+    return f"{max(gaps):.3f} % apart" if gaps else "–"
+
+
+SHORT = ("drive", "--route", "rectangle:2x1")
+
+DRIVES = (
+    Row("default_same_seed", ("drive", "--repeat", "2", "--same-seed", "--no-report"),
+        "two same-seed runs of the default drive: largest gap of WO / fused drift, tracking",
+        lambda d: _agree(d, "wheel_odom.rmse_2d_m", "fused.rmse_2d_m", "tracking.vx_pct",
+                         "tracking.wz_pct"), "issue floor 0.1 %",
+        quick=(*SHORT, "--repeat", "2", "--same-seed", "--no-report")),
+    Row("rectangle_6x4", ("drive", "--route", "rectangle:6x4", "--speed", "0.5", "--no-report"),
+        "distance, sim time, real-time factor",
+        lambda d: f"{_fmt(d.get('distance_m'), ' m', 1)}, {_fmt(d.get('duration_s'), ' s', 1)}, "
+                  f"{_fmt(d.get('sim_rtf'), '', 2)}", quick=None),
+    Row("mixed", ("drive", "--route", "mixed", "--repeat", "5", "--no-report"),
+        "velocity tracking v_x / v_y / θ̇ (Table 4.1), %, seeds 0-4",
+        lambda d: _join(*(_fmt(_get(d, f"tracking.{k}")) for k in ("vx_pct", "vy_pct",
+                                                                     "wz_pct"))),
+        "4.36 / 1.39 / 5.99 % (real robot 7.38 / 3.34 / 13.29 %)",
+        quick=None),
+    Row("rectangle_25x15", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
+                            "--no-report"),
+        "wheel odometry 2-D drift, % of distance", lambda d: _fmt(_get(d, "wheel_odom.err_2d_pct"),
+                                                                   " %"),
+        "real WO 11.8 %", quick=None),
+    Row("orchard_vga", ("drive", "--route", "orchard-loop", "--camera", "vga", "--repeat", "5",
+                        "--no-report"),
+        "WO / stereo VO / SVO+WO+IMU 2-D drift, %, seeds 0-4",
+        lambda d: _join(*(_fmt(_get(d, f"{k}.err_2d_pct"), " %") for k in ("wheel_odom", "vo",
+                                                                            "fused"))),
+        "SVO_ANFIS-Filtered + WO + IMU 0.99 % (1.63 m)",
+        quick=None),
+    Row("orchard_vga_3d", ("drive", "--route", "orchard-loop", "--camera", "vga", "--repeat",
+                           "5", "--no-report"),
+        "VO 3-D drift %, max 2-D error of the fusion m (same runs)",
+        lambda d: _join(_fmt(_get(d, "vo.err_3d_pct"), " %"), _fmt(_get(d, "fused.max_2d_m"),
+                                                                   " m")),
+        "3-D 0.8 %, max 3.77 m",
+        quick=None),
+    Row("orchard_vga_same_seed", ("drive", "--route", "orchard-loop:20x3", "--camera", "vga",
+                                  "--repeat", "2", "--same-seed", "--no-report"),
+        "two same-seed camera runs: gap of VO / fused 2-D RMSE",
+        lambda d: _agree(d, "vo.rmse_2d_m", "fused.rmse_2d_m"), "issue floor 1 %",
+        quick=None),
+    Row("rectangle_25x15_vga", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
+                                "--camera", "vga", "--no-report"),
+        "VO 2-D / 3-D drift; SVO+WO+IMU 2-D, %",
+        lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'))} / {_fmt(_get(d, 'vo.err_3d_pct'))}; "
+                  f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
+        "libviso2 8.1 %, with IMU 1.3 % (Table 6.3: 1.09 m)", quick=None),
+    Row("orchard_wo_imu", ("drive", "--route", "orchard-loop", "--no-report"),
+        "WO + IMU fusion 2-D drift, %", lambda d: _fmt(_get(d, "fused.err_2d_pct"), " %"),
+        "– (target ≤ 1.9 %)", quick=None),
+    Row("icr_sweep", ("drive", "--route", "icr-sweep", "--no-report"),
+        "with avoidance: steering rate the base commanded (/joint_commands) / the servos "
+        "did (/joint_states), rad/s (limit 6.3); smallest measured wheel speed while the "
+        "ICR crosses an axis, rad/s; yaw-rate tracking",
+        lambda d: f"{_fmt(_get(d, 'singularity.max_sent_steer_rate_rad_s'))} / "
+                  f"{_fmt(_get(d, 'singularity.max_measured_steer_rate_rad_s'))}; "
+                  f"{_fmt(_get(d, 'singularity.min_measured_wheel_speed_rad_s'), '', 3)}; "
+                  f"{_fmt(_get(d, 'tracking.wz_pct'), ' %')}",
+        "Fig 5.7", quick=None),
+    Row("icr_sweep_off", ("drive", "--route", "icr-sweep", "--no-singularity-avoidance",
+                          "--no-report"),
+        "without avoidance: the same figures",
+        lambda d: f"{_fmt(_get(d, 'singularity.max_sent_steer_rate_rad_s'))} / "
+                  f"{_fmt(_get(d, 'singularity.max_measured_steer_rate_rad_s'))}; "
+                  f"{_fmt(_get(d, 'singularity.min_measured_wheel_speed_rad_s'), '', 3)}; "
+                  f"{_fmt(_get(d, 'tracking.wz_pct'), ' %')}",
+        "Fig 5.7: wheel 2 stops without avoidance", quick=None),
+)
+
+DATA = (
+    Row("kitti", ("vo-eval", "../shared/data/kitti/KITTI_sequence_1"),
+        "KITTI t_err % / r_err deg/m (5-50 m segments), ATE aligned m",
+        lambda d: _join(_fmt(_get(d, "kitti.t_err_pct")),
+                        _fmt(_get(d, "kitti.r_err_deg_per_m"), "", 3),
+                        _fmt(_get(d, "ate_rmse_aligned_m"), " m")),
+        quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10")),
+)
+
+BENCHES = (
+    Row("bench_sim", ("bench", "sim"),
+        "real-time factor: physics / graph free-running / graph in lockstep as drives run it",
+        lambda d: _join(_fmt(d.get("rtf_physics"), "", 0), _fmt(d.get("rtf_graph"), "", 0),
+                        _fmt(d.get("rtf_graph_lockstep"), "", 1)),
+        "floor ≥ 20 with the graph",
+        quick=None),
+    Row("bench_base", ("bench", "base"),
+        "µs per IK + FK; IK with fuzzy avoidance, one call / per command in a batch",
+        lambda d: f"{_fmt(d.get('ik_fk_us'), '', 0)}; {_fmt(d.get('ik_avoid_us'), '', 0)} / "
+                  f"{_fmt(d.get('ik_avoid_batch_us'), '', 1)}", "floors 200 / 20",
+        quick=("bench", "base", "--calls", "50", "--batch", "50", "--repeats", "1")),
+    Row("bench_vo", ("bench", "vo"),
+        "ms per frame, median / p95, VGA; HD720 (twin frames, one core)",
+        lambda d: _join(_fmt(_get(d, "vga.median_ms"), "", 1), _fmt(_get(d, "vga.p95_ms"),
+                                                                     "", 1)) + "; HD720 " +
+        _join(_fmt(_get(d, "hd720.median_ms"), "", 1), _fmt(_get(d, "hd720.p95_ms"), "", 1)),
+        "libviso2 39.5, fovis 20.3 (Table 6.1)",
+        quick=None),
+    Row("bench_fusion", ("bench", "fusion"), "µs per EKF predict + update",
+        lambda d: _fmt(d.get("us_per_update"), "", 0), "floor 300",
+        quick=("bench", "fusion", "--cycles", "100", "--repeats", "1")),
+    Row("bench_replay", ("bench", "replay"),
+        "small messages / s; VGA image stream, × real time (raw / PNG)",
+        lambda d: f"{_fmt(d.get('small_msgs_per_s'), '', 0)}; "
+                  f"{_fmt(d.get('vga_images_rtf'), '×', 0)} / {_fmt(d.get('vga_png_rtf'), '×', 0)}",
+        "floors 5 000, 5×",
+        quick=None),
+    Row("plot_singularity", ("plot", "singularity", "--out", "out/fig5"),
+        "fuzzy vs exact disc border: mean / worst, q",
+        lambda d: _join(_fmt(d.get("border_error_mean_over_q"), " q", 3),
+                        _fmt(d.get("border_error_worst_over_q"), " q", 2)),
+        "\"close to, not exactly on\"",
+        quick=("plot", "singularity", "--out", "out/fig5", "--grid", "11")),
+)
+
+SECTIONS: dict[str, tuple[str, tuple[Row, ...]]] = {
+    "drives": ("Drives on the twin (`uv run mario drive ... --json`)", DRIVES),
+    "data": ("Real data (`../shared/data`)", DATA),
+    "benches": ("Benchmarks (`uv run mario bench NAME --json`)", BENCHES),
+}
+
+
+def machine() -> dict[str, Any]:
+    """Where and when: host, CPU count, Python, UTC date, load averages."""
+    return {"host": platform.node(), "cpus": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(),
+            "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+            "load_1_5_15": [round(x, 2) for x in os.getloadavg()]}
+
+
+def run_row(row: Row, out: Path, quick: bool, force: bool, timeout_s: float) -> dict | None:
+    """Run one command (or reuse its saved JSON); the JSON, or None if it failed."""
+    argv = row.quick if quick else row.argv
+    if argv is None:
+        return None
+    path = out / "runs" / f"{row.name}.json"
+    if path.exists() and not force:
+        return json.loads(path.read_text())["result"]
+    cmd = [sys.executable, "-m", "mario_tools.cli", *argv, "--json"]
+    print(f"figures: {' '.join(['mario', *argv, '--json'])}", file=sys.stderr, flush=True)
+    before, t0 = os.getloadavg(), time.monotonic()
+    try:
+        proc = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s,
+                              check=False)
+    except subprocess.TimeoutExpired:
+        print(f"figures: {row.name} ran past {timeout_s:.0f} s", file=sys.stderr)
+        return None
+    if proc.returncode != 0:
+        print(f"figures: {row.name} failed ({proc.returncode}):\n{proc.stderr[-2000:]}",
+              file=sys.stderr)
+        return None
+    result = json.loads(proc.stdout)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps({"command": ["mario", *argv, "--json"], "wall_s":
+                                round(time.monotonic() - t0, 1), "load_before": before,
+                                "load_after": os.getloadavg(), "machine": machine(),
+                                "result": result}, indent=1) + "\n")
+    return result
+
+
+def table(out: Path, quick: bool, sections: list[str]) -> tuple[str, dict[str, Any]]:
+    """The markdown tables and the JSON of every figure, from the saved runs."""
+    lines, figures = [], {}
+    for key in sections:
+        title, rows = SECTIONS[key]
+        lines += [f"**{title}**", "", "| command | figure | MARIO | thesis / floor |",
+                  "| --- | --- | --- | --- |"]
+        for row in rows:
+            argv = row.quick if quick else row.argv
+            path = out / "runs" / f"{row.name}.json"
+            if argv is None or not path.exists():
+                continue
+            saved = json.loads(path.read_text())
+            value = row.read(saved["result"])
+            shown = " ".join(a for a in argv if a != "--no-report")
+            lines.append(f"| `mario {shown}` | {row.figure} | {value} | {row.thesis} |")
+            figures[row.name] = {"command": saved["command"], "figure": row.figure,
+                                 "value": value, "wall_s": saved["wall_s"],
+                                 "load_before": saved["load_before"],
+                                 "date_utc": saved["machine"]["date_utc"]}
+        lines.append("")
+    return "\n".join(lines), figures
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the sections asked for, then write OUT/figures.md and OUT/figures.json."""
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--only", action="append", choices=sorted(SECTIONS), default=None,
+                        help="run only this section (repeatable); the table keeps the others' "
+                             "saved runs")
+    parser.add_argument("--quick", action="store_true",
+                        help="short stand-ins for every command (checks the script, not the "
+                             "figures); writes to out/figures-quick, never the README")
+    parser.add_argument("--force", action="store_true", help="rerun commands already saved")
+    parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
+    parser.add_argument("--timeout", type=float, default=4 * 3600, help="per command, s")
+    parser.add_argument("--write-readme", action="store_true",
+                        help="replace README.md's block between the figures markers")
+    args = parser.parse_args(argv)
+    out = (ROOT / "out" / "figures-quick") if args.quick else args.out  # quick: not committed
+    run_sections = args.only or list(SECTIONS)
+    start = machine()
+    failed = []
+    for key in run_sections:
+        for row in SECTIONS[key][1]:
+            if run_row(row, out, args.quick, args.force, args.timeout) is None and (
+                    (row.quick if args.quick else row.argv) is not None):
+                failed.append(row.name)
+    text, figures = table(out, args.quick, list(SECTIONS))
+    m = machine()
+    head = (f"Measured by `uv run python scripts/figures.py` on {m['host']} ({m['cpus']} CPUs, "
+            f"{m['platform']}), finished {m['date_utc']}; load average at the start "
+            f"{start['load_1_5_15']}, at the end {m['load_1_5_15']} (timings under load are "
+            "pessimistic; accuracy figures do not depend on load). Median [min, max] where a "
+            "figure spreads.\n\n")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "figures.md").write_text(head + text)
+    (out / "figures.json").write_text(json.dumps({"started": start, "finished": m,
+                                                  "quick": args.quick, "figures": figures},
+                                                 indent=1) + "\n")
+    print(f"figures: wrote {out / 'figures.md'} and figures.json", file=sys.stderr)
+    if args.write_readme and not args.quick:
+        readme = ROOT / "README.md"
+        body = readme.read_text()
+        if BEGIN not in body or END not in body:
+            print(f"figures: README.md has no {BEGIN} ... {END} block", file=sys.stderr)
+            return 2
+        pre, rest = body.split(BEGIN, 1)
+        post = rest.split(END, 1)[1]
+        readme.write_text(f"{pre}{BEGIN}\n{head}{text}{END}{post}")
+    if failed:
+        print(f"figures: failed or skipped: {', '.join(failed)}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
