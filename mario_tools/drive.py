@@ -59,12 +59,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from mario_tools.drift_drive import add_drive_arguments
 
     add_drive_arguments(parser)
+    parser.add_argument("--repeat", type=int, default=1, metavar="N",
+                        help="N drives (seeds SEED, SEED+1, ...): median, min, max of each figure")
+    parser.add_argument("--same-seed", action="store_true",
+                        help="with --repeat: every drive on SEED (what varies is not the seed)")
 
 
 def _world_for(route: str, world: str | None) -> str:
     if world:
         return world
     return "orchard" if route.startswith("orchard") else "flat"
+
+
+def lockstep_setup() -> dict[str, Any]:
+    """How every headless drive (and ``bench sim``'s lockstep figure) runs the graph: a
+    100 Hz clock, base and route follower, and the twin waiting for each stamped answer to
+    the tick it is on, so two same-seed drives agree (docs/sim.md)."""
+    return {
+        "twin.lockstep": True,
+        "twin.clock_rate_hz": 100.0,  # the base runs at 100 Hz in drives
+        "twin.lockstep_max_wait_s": 10.0,
+        "twin.lockstep_topics": ["/joint_commands:0.01", "/route/cmd_vel_stamped:0.01",
+                                 "/wheel/odom:0"],
+        "route.rate_hz": 100.0,
+        "base.control_rate_hz": 100.0,
+        "base.lockstep": True,  # one step per /cmd_vel: the same command for the same tick
+    }
 
 
 def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
@@ -77,20 +97,18 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
         "twin.real_time_factor": args.rtf,
         "twin.wait_for_commands_s": 30.0,
         "twin.wait_for_listeners": 2,  # the route follower and this drive's monitor
-        "twin.lockstep": True,
-        "twin.clock_rate_hz": 100.0,  # the base runs at 100 Hz in drives
-        "twin.lockstep_max_wait_s": 10.0,
-        "twin.lockstep_topics": ["/joint_commands:0.01", "/cmd_vel:0.01"],
+        **lockstep_setup(),
         "route.route": args.route,
         "route.speed_m_s": args.speed,
-        "route.rate_hz": 100.0,
         "route.start_delay_s": 1.0,
         "base.singularity_avoidance": not args.no_singularity_avoidance,
-        "base.control_rate_hz": 100.0,
     }
-    if args.camera != "off":  # VO keeps up with every frame instead of dropping them
-        o["twin.lockstep_topics"] = [*o["twin.lockstep_topics"],
-                                     f"/vo/odom:{2.5 / args.camera_rate:.3f}"]
+    listeners = 1 + (1 if args.record else 0)  # the node itself, and a recorder
+    o["twin.wait_for_subscribers"] = [f"/imu/data:{listeners}"]  # fusion
+    if args.camera != "off":  # VO answers every frame before the twin goes on
+        o["twin.lockstep_topics"] = [*o["twin.lockstep_topics"], "/vo/quality:0"]
+        o["twin.wait_for_subscribers"] += [f"/stereo/left/image_rect:{listeners}",
+                                           f"/stereo/right/camera_info:{listeners}"]
     if world == "orchard":
         o.update(_orchard_for(args.route))
     if args.camera != "off" and args.report and not args.no_report:  # what VO saw, one pair
@@ -111,48 +129,106 @@ def _orchard_for(route: str) -> dict[str, Any]:
             "twin.row_spacing_m": float(loop.row_spacing_m)}
 
 
+def default_fusion_config(stereo: bool) -> str:
+    """The fusion set-up a drive (and a replay) uses unless told: SVO + WO + IMU with a
+    stereo pair, WO + IMU without (thesis Table 8.1; mario_fusion/config/NAME.yaml)."""
+    return "svo_wo_imu" if stereo else "wo_imu"
+
+
+def fusion_config_path(name: str) -> Path:
+    """mario_fusion/config/NAME.yaml."""
+    import mario_fusion
+
+    return Path(mario_fusion.__file__).parent / "config" / f"{name}.yaml"
+
+
 def _fusion_params(name: str) -> dict[str, Any]:
     import mario_fusion
     from mario_tools.launcher import read_params_file
 
-    path = Path(mario_fusion.__file__).parent / "config" / f"{name}.yaml"
+    folder = Path(mario_fusion.__file__).parent / "config"
+    path = folder / f"{name}.yaml"
     if not path.is_file():
-        msg = f"no fusion config {name!r} at {path}"
-        raise SystemExit(msg)
+        known = ", ".join(sorted(p.stem for p in folder.glob("*.yaml")))
+        msg = f"no fusion config {name!r} in {folder}; known: {known}"
+        raise DriveOptionError(msg)
     return {f"fusion.{k}": v for k, v in read_params_file(path).items()}
 
 
+class DriveOptionError(ValueError):
+    """An option of ``mario drive`` that cannot work; the message names the accepted forms."""
+
+
+def check_options(args: argparse.Namespace) -> None:
+    """Refuse options no drive can run with, before anything starts (DriveOptionError)."""
+    from mario_teleop.errors import RouteSpecError
+    from mario_teleop.routes import parse_route
+
+    if not (math.isfinite(args.speed) and 0.0 < args.speed < 10.0):
+        msg = f"--speed {args.speed}: expected a route speed in (0, 10) m/s"
+        raise DriveOptionError(msg)
+    try:
+        parse_route(args.route, args.speed)
+    except RouteSpecError as err:
+        raise DriveOptionError(f"--route: {err}") from None
+    if not (math.isfinite(args.camera_rate) and 0.0 < args.camera_rate <= 100.0):
+        msg = f"--camera-rate {args.camera_rate}: expected a rate in (0, 100] Hz"
+        raise DriveOptionError(msg)
+    if not (math.isfinite(args.rtf) and args.rtf >= 0.0):
+        msg = f"--rtf {args.rtf}: expected 0 (as fast as it can) or a positive factor"
+        raise DriveOptionError(msg)
+    if args.timeout is not None and not args.timeout > 0:
+        msg = f"--timeout {args.timeout}: expected a positive number of seconds"
+        raise DriveOptionError(msg)
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run one drive and report it."""
+    """Run one drive and report it (``--repeat N``: N drives, their spread)."""
     if getattr(args, "driver", "twin") == "hw-fake":
         from mario_tools.hw_drive import run_hw_fake
 
         return run_hw_fake(args)
+    if getattr(args, "repeat", 1) != 1:
+        return run_repeated(args)
     from mario_tools import launcher as lch
+    from mario_tools.preflight import parameter_problems
 
     world = _world_for(args.route, args.world)
-    overrides = _overrides(args, world)
     enable = ["route"]
     camera = args.camera != "off"
-    fusion_cfg = args.fusion or ("svo_wo_imu" if camera else "wo_imu")
-    if args.gps != "perfect":
-        from mario_tools.gps_metrics import gps_drive_setup
-
-        fusion_cfg = gps_drive_setup(args, camera, overrides, enable)
-    if camera:
-        enable.append("vo")
+    fusion_cfg = args.fusion or default_fusion_config(camera)
     try:
-        overrides.update(_fusion_params(fusion_cfg))
-        enable.append("fusion")
-    except (SystemExit, ImportError) as err:
-        progress(f"mario drive: fusion off ({err})")
-    from mario_tools.drift_drive import drive_nodes
+        check_options(args)
+        overrides = _overrides(args, world)
+        if args.gps != "perfect":
+            from mario_tools.gps_metrics import gps_drive_setup
 
-    drift_overrides, drift_on, drift_off = drive_nodes(args, camera)
-    overrides.update(drift_overrides)
-    enable += drift_on
-    spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=enable,
-                                    disable=drift_off)
+            fusion_cfg = gps_drive_setup(args, camera, overrides, enable)
+        if camera:
+            enable.append("vo")
+        try:
+            overrides.update(_fusion_params(fusion_cfg))
+            # in lockstep: a filter cycle on every other tick, answered before the twin goes
+            # on (at 30 Hz its cycles fell on ticks that depended on how far it lagged)
+            overrides["fusion.frequency"] = 50.0
+            overrides["twin.lockstep_topics"] = [*overrides["twin.lockstep_topics"],
+                                                 "/odometry/filtered:0.02"]
+            enable.append("fusion")
+        except ImportError as err:
+            progress(f"mario drive: fusion off ({err})")
+        from mario_tools.drift_drive import drive_nodes
+
+        drift_overrides, drift_on, drift_off = drive_nodes(args, camera)
+        overrides.update(drift_overrides)
+        enable += drift_on
+        spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides,
+                                        enable=enable, disable=drift_off)
+        problems = spec.problems() + parameter_problems(spec)
+        if problems:
+            raise DriveOptionError("; ".join(problems))
+    except (DriveOptionError, lch.LaunchError) as err:
+        progress(f"mario drive: {err}; nothing started")
+        return 2
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="mario-drive-"))
     progress(f"mario drive: route {args.route} at {args.speed} m/s in the {world} world, "
              f"camera {args.camera}; logs in {log_dir}")
@@ -183,6 +259,9 @@ def run(args: argparse.Namespace) -> int:
         elif done[1] != 0:
             progress(f"mario drive: node {done[0]} exited with code {done[1]}; see {log_dir}")
             code = 1
+        for key, c in launcher.poll().items():  # a node that died mid-drive: say why, here
+            if c not in (0, None, -2, -15):
+                progress(log_tail(launcher.log_path(key), key))
         wall = time.monotonic() - wall0
         time.sleep(0.3)  # the last estimates in flight
         stop.set()
@@ -222,10 +301,78 @@ def run(args: argparse.Namespace) -> int:
         paths += write_drive_terrain(Path(args.report), overrides,
                                      drive_window(record).xyz[:, :2])
         progress(f"mario drive: report in {args.report} ({len(paths)} files)")
-    emit(result, args.json, _human)
+    sink = getattr(args, "result_sink", None)
+    if sink is not None:  # one run of --repeat: the caller reports the spread
+        sink.append(result)
+    else:
+        emit(result, args.json, _human)
     if not args.log_dir and code == 0:
         shutil.rmtree(log_dir, ignore_errors=True)
     return code
+
+
+def run_repeated(args: argparse.Namespace) -> int:
+    """``--repeat N``: N drives one after the other, a progress line each, then one object
+    with ``runs``, ``seeds``, every figure as {median, min, max} and ``each`` (the runs)."""
+    from mario_tools.drive_metrics import spread
+
+    if args.repeat < 1:
+        progress(f"mario drive: --repeat {args.repeat}: expected a number of drives >= 1")
+        return 2
+    seeds = [args.seed if args.same_seed else args.seed + k for k in range(args.repeat)]
+    results: list[dict[str, Any]] = []
+    code = 0
+    for k, seed in enumerate(seeds, start=1):
+        one = argparse.Namespace(**{**vars(args), "repeat": 1, "seed": seed,
+                                    "result_sink": results})
+        if args.report and not args.no_report:
+            one.report = str(Path(args.report) / f"run{k}")
+        if args.log_dir:
+            one.log_dir = str(Path(args.log_dir) / f"run{k}")
+        if args.record:
+            one.record = f"{args.record}_run{k}"
+        t0 = time.monotonic()
+        status = run(one)
+        if status == 2:  # options refused: the same for every run
+            return 2
+        code = code or status
+        line = _human(results[-1]).splitlines() if len(results) == k else ["failed"]
+        progress(f"mario drive: run {k}/{args.repeat} (seed {seed}) in "
+                 f"{time.monotonic() - t0:.0f} s wall: " + "; ".join(
+                     part.strip() for part in line[1:] or line))
+    if not results:
+        return code or 1
+    summary = {"runs": len(results), "seeds": seeds[: len(results)], **spread(results),
+               "each": results}
+    emit(summary, args.json, _human_spread)
+    return code
+
+
+def _human_spread(summary: dict[str, Any]) -> str:
+    lines = [f"MARIO drove {summary['route']} {summary['runs']} times in the "
+             f"{summary['world']} world (seeds {summary['seeds']}): median [min, max]"]
+    for key, label in (("wheel_odom", "wheel odometry"), ("vo", "stereo VO"),
+                       ("vo_corrected", "corrected VO"), ("fused", "EKF fusion")):
+        d = summary.get(key)
+        if isinstance(d, dict) and isinstance(d.get("err_2d_pct"), dict):
+            p = d["err_2d_pct"]
+            lines.append(f"  {label:<15} 2-D drift {p['median']:.2f} % "
+                         f"[{p['min']:.2f}, {p['max']:.2f}] of distance")
+    for key, p in (summary.get("tracking") or {}).items():
+        if isinstance(p, dict):
+            lines.append(f"  tracking {key[:-4]:<6} {p['median']:.2f} % "
+                         f"[{p['min']:.2f}, {p['max']:.2f}]")
+    return "\n".join(lines)
+
+
+def log_tail(path: Path, key: str, lines: int = 12) -> str:
+    """The last ``lines`` lines of a node's log, headed by where the whole log is."""
+    try:
+        text = path.read_text(errors="replace").splitlines()[-lines:]
+    except OSError as err:
+        return f"mario drive: node {key} died; its log {path} cannot be read ({err})"
+    body = "\n".join(f"  [{key}] {line}" for line in text)
+    return f"mario drive: node {key} died; last lines of {path}:\n{body}"
 
 
 def _default_timeout(args: argparse.Namespace) -> float:
