@@ -23,8 +23,8 @@ from mario_sim import conditions as cnd
 from mario_sim import sensor_models as sm
 from mario_sim.camera_model import StereoCameraModel, preset
 from mario_sim.errors import SimConfigError
-from mario_sim.model_builder import ActuatorParams
 from mario_sim.gps_model import GpsReading, sky_view_receiver
+from mario_sim.model_builder import ActuatorParams
 from mario_sim.physics import BaseState, MarioPhysics
 
 TICK_STEPS = 5  # physics steps per tick: 5 × 2 ms = 10 ms
