@@ -14,7 +14,8 @@ from typing import Any
 # parameters the twin node declares beside TwinParams' fields (mario_sim.twin_node)
 _TWIN_NODE_ONLY = frozenset({"use_sim_time", "wait_for_commands_s", "wait_for_listeners",
                              "wait_for_subscribers",
-                             "lockstep", "lockstep_topics", "lockstep_max_wait_s"})
+                             "lockstep", "lockstep_topics", "lockstep_max_wait_s",
+                             "save_frame_path", "save_frame_at_s"})
 
 
 def check_twin(params: Mapping[str, Any]) -> str | None:
