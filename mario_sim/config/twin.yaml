@@ -31,7 +31,9 @@
     yaw_noise_rad: 0.006
     yaw_error_rad: 0.015        # slowly wandering heading error (magnetic disturbance)
     yaw_error_tau_s: 120.0
-    # RTK GPS (Piksi) noise and the datum of the fix
+    # RTK GPS (Piksi) noise and the datum of the fix; gps_model: perfect (RTK everywhere) |
+    # sky_view (the canopy degrades the fix: docs/fusion.md)
+    gps_model: perfect
     gps_horizontal_noise_m: 0.015
     gps_vertical_noise_m: 0.03
     datum_latitude_deg: 53.3811
