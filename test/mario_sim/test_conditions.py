@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 import pytest
 
@@ -27,6 +26,8 @@ def field_orchard():
 
 def _ray_height(p: MarioPhysics, x: float, y: float) -> float:
     """Height of the collision ground at (x, y): a ray cast down, seeing only group 3."""
+    import mujoco  # after mario_sim.physics: it picks the headless GL platform first
+
     groups = np.zeros(6, dtype=np.uint8)
     groups[3] = 1  # the collision height field (the visual copy is in group 0)
     geom = np.zeros(1, dtype=np.int32)
