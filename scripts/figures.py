@@ -117,6 +117,25 @@ DRIVES = (
         "two same-seed camera runs: gap of VO / fused 2-D RMSE",
         lambda d: _agree(d, "vo.rmse_2d_m", "fused.rmse_2d_m"), "issue floor 1 %",
         quick=None),
+    Row("mixed_field", ("drive", "--route", "mixed", "--conditions", "field", "--repeat", "5",
+                        "--no-report"),
+        "field conditions (docs/sim.md): velocity tracking v_x / v_y / θ̇, %, seeds 0-4",
+        lambda d: _join(*(_fmt(_get(d, f"tracking.{k}")) for k in ("vx_pct", "vy_pct",
+                                                                     "wz_pct"))),
+        "real robot 7.38 / 3.34 / 13.29 %", quick=None),
+    Row("rectangle_25x15_field", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
+                                  "--conditions", "field", "--no-report"),
+        "field conditions: wheel odometry / WO + IMU 2-D drift, % of distance",
+        lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
+                        _fmt(_get(d, "fused.err_2d_pct"), " %")),
+        "real WO 11.8 %", quick=None),
+    Row("orchard_gps", ("drive", "--route", "orchard-loop", "--gps", "sky_view", "--no-report"),
+        "sky-view GPS (docs/fusion.md): fix / RTK fraction; fused max 2-D error, m; worst "
+        "error where an alley is left, m",
+        lambda d: f"{_fmt(_get(d, 'gps.fix_fraction'))} / {_fmt(_get(d, 'gps.rtk_fraction'))}; "
+                  f"{_fmt(_get(d, 'fused.max_m'), ' m')}; "
+                  f"{_fmt(_get(d, 'row_ends.max_error_m'), ' m')}",
+        "1 m at the end of a 100 m row is acceptable", quick=None),
     Row("rectangle_25x15_vga", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
                                 "--camera", "vga", "--no-report"),
         "VO 2-D / 3-D drift; SVO+WO+IMU 2-D, %",
@@ -182,6 +201,15 @@ BENCHES = (
                   f"{_fmt(d.get('vga_images_rtf'), '×', 0)} / {_fmt(d.get('vga_png_rtf'), '×', 0)}",
         "floors 5 000, 5×",
         quick=None),
+    Row("bench_hw", ("bench", "hw"),
+        "emulated devices on ptys at 115200 baud: HerkuleX RAM read round trip ms; loop Hz "
+        "back to back (4 servos + 2 controllers); last command to wheels at rest s",
+        lambda d: f"{_fmt(_get(d, 'round_trip.herkulex_ram_read.median_ms'))}; "
+                  f"{_fmt(_get(d, 'sustained_loop.rate_hz'), ' Hz', 1)}; "
+                  f"{_fmt(_get(d, 'stop.last_command_to_wheels_at_rest_s'), ' s', 3)}",
+        "loop ≥ 50 Hz, watchdog 0.5 s", quick=None),
+    Row("bench_drift", ("bench", "drift"), "µs per drift-corrected VO frame (CPU)",
+        lambda d: _fmt(d.get("us_per_frame"), "", 1), "floor 100", quick=None),
     Row("plot_singularity", ("plot", "singularity", "--out", "out/fig5"),
         "fuzzy vs exact disc border: mean / worst, q",
         lambda d: _join(_fmt(d.get("border_error_mean_over_q"), " q", 3),

@@ -26,6 +26,10 @@ FAST = ("mario --help", "mario bag info bags/crab_vga",
 COVERED = {
     "mario launch sim --enable route": "test/mario_tools/test_launcher_processes.py",
     "mario node base": "test/mario_tools/test_launcher_cli.py",
+    "mario launch robot --fake-devices": "test/mario_hw/test_fake_robot.py",
+    "mario drive --driver hw-fake": "test/mario_hw/test_fake_robot.py",
+    "mario drive --route orchard-loop:4x3 --camera vga --camera-rate 5 --conditions field":
+        "test/mario_sim/test_field_drive.py",
     "mario record -o out/run1 --all": "test/mario_tools/test_bag_record_replay.py",
     "mario replay out/run1 --pipeline vo,fusion": "test/mario_tools/test_replay_defaults.py",
     "mario bench sim|base|vo|fusion|replay": "scripts/figures.py (benches)",
