@@ -31,11 +31,8 @@
                   false, false, false,  false, false, false,  false, false, false]
     odom0_queue_size: 10
     imu0: /imu/data
-    # + the gyro's yaw rate: in the orchard it keeps the heading between the headlands'
-    # RTK fixes better than the AHRS alone (orchard-loop:20x3 offline: 0.34 % against 0.49 %
-    # without it; docs/fusion.md, *Never worse than the best source*).
     imu0_config: [false, false, false,  false, false, true,
-                  false, false, false,  false, false, true,  false, false, false]
+                  false, false, false,  false, false, false,  false, false, false]
     imu0_queue_size: 10
     imu0_remove_gravitational_acceleration: true
     # The AHRS yaw relative to its first reading: the filter's odom frame starts at the
