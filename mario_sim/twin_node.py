@@ -12,6 +12,8 @@ import sys
 import time
 from dataclasses import fields
 
+import cv2
+import numpy as np
 import rclpy
 from geometry_msgs.msg import Twist
 from nav_msgs.msg import Odometry
@@ -23,6 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, NavSatFix
 
 from mario_sim import ros_conversions as conv
+from mario_sim.conditions import CONDITION_FIELDS
 from mario_sim.errors import SimConfigError
 from mario_sim.twin import Twin, TwinParams
 
@@ -40,8 +43,11 @@ class TwinNode(Node):
         # set entries made every spin of the hot loop several times slower.
         super().__init__("mario_twin", start_parameter_services=False)
         defaults = TwinParams()
-        for f in fields(TwinParams):
-            self.declare_parameter(f.name, getattr(defaults, f.name))
+        names = [f.name for f in fields(TwinParams) if f.name != "condition_overrides"]
+        for name in names:
+            self.declare_parameter(name, getattr(defaults, name))
+        for name in CONDITION_FIELDS:  # NaN: the preset's value
+            self.declare_parameter(name, float("nan"))
         self.declare_parameter("wait_for_commands_s", 0.0)
         # with wait_for_commands_s: also hold until this many nodes listen to ground truth
         # (a drive's route follower and its recorder), so nobody misses the start
@@ -49,7 +55,10 @@ class TwinNode(Node):
         self.declare_parameter("lockstep", False)
         self.declare_parameter("lockstep_topics", ["/joint_commands:0.04"])
         self.declare_parameter("lockstep_max_wait_s", 2.0)
-        values = {f.name: self.get_parameter(f.name).value for f in fields(TwinParams)}
+        # one stereo pair written as a PNG (left | right) once sim time passes save_frame_at_s
+        self.declare_parameter("save_frame_path", "")
+        self.declare_parameter("save_frame_at_s", 5.0)
+        values = {n: self.get_parameter(n).value for n in (*names, *CONDITION_FIELDS)}
         self.params = TwinParams.from_mapping(values)
         self.wait_for_commands_s = float(self.get_parameter("wait_for_commands_s").value)
         self.wait_for_listeners = int(self.get_parameter("wait_for_listeners").value)
@@ -57,6 +66,8 @@ class TwinNode(Node):
         self.lockstep_leads = parse_lockstep_topics(
             list(self.get_parameter("lockstep_topics").value))
         self.lockstep_max_wait_s = float(self.get_parameter("lockstep_max_wait_s").value)
+        self.save_frame_path = str(self.get_parameter("save_frame_path").value)
+        self.save_frame_at_s = float(self.get_parameter("save_frame_at_s").value)
         #: sim time each lockstep topic was last heard; None = not yet / lapsed
         self.last_heard_s: dict[str, float | None] = dict.fromkeys(
             self.lockstep_leads)
@@ -84,7 +95,8 @@ class TwinNode(Node):
                         _LATEST))
         self._refused = 0
         self.get_logger().info(
-            f"twin up: world={self.params.world} camera={self.params.camera} "
+            f"twin up: world={self.params.world} conditions={self.params.conditions} "
+            f"seed={self.params.seed} camera={self.params.camera} "
             f"rtf={'max' if self.params.real_time_factor == 0 else self.params.real_time_factor}")
 
     def _on_command(self, msg: JointState) -> None:
@@ -142,8 +154,21 @@ class TwinNode(Node):
                 self._pub_info[side].publish(conv.camera_info_msg(
                     self.twin.camera, t, frame, right=side == "right"))
                 self._pub_img[side].publish(conv.image_to_msg(image, t, frame))
+            if self.save_frame_path and t >= self.save_frame_at_s:
+                self._save_frame(out.stereo)
         for note in out.notes:
             self.get_logger().warning(note)
+
+    def _save_frame(self, stereo: tuple[np.ndarray, np.ndarray]) -> None:
+        """Write the pair side by side (what VO saw), once."""
+        path, self.save_frame_path = self.save_frame_path, ""
+        pair = np.hstack(stereo)
+        if pair.ndim == 3:
+            pair = cv2.cvtColor(pair, cv2.COLOR_RGB2BGR)
+        if cv2.imwrite(path, pair):
+            self.get_logger().info(f"stereo frame at t={self.twin.time_s:.1f} s saved to {path}")
+        else:
+            self.get_logger().warning(f"could not write the stereo frame to {path}")
 
 
 def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None:

@@ -30,6 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="rectangle:WxH | orchard-loop | crab-square[:S] | mixed | icr-sweep")
     parser.add_argument("--speed", type=float, default=0.5, help="route speed, m/s")
     parser.add_argument("--seed", type=int, default=0, help="world and sensor-noise seed")
+    parser.add_argument("--conditions", choices=("ideal", "field", "harsh"), default="ideal",
+                        help="twin field conditions: ground, slip, robot imperfections, light "
+                             "(docs/sim.md; default ideal)")
     parser.add_argument("--camera", choices=("off", "vga", "hd720"), default="off",
                         help="render the stereo pair and run VO + fusion (default off)")
     parser.add_argument("--camera-rate", type=float, default=10.0, help="stereo rate, Hz")
@@ -62,6 +65,7 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
     o: dict[str, Any] = {
         "twin.world": world,
         "twin.seed": args.seed,
+        "twin.conditions": args.conditions,
         "twin.camera": args.camera,
         "twin.camera_rate_hz": args.camera_rate,
         "twin.real_time_factor": args.rtf,
@@ -83,6 +87,10 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
                                      f"/vo/odom:{2.5 / args.camera_rate:.3f}"]
     if world == "orchard":
         o.update(_orchard_for(args.route))
+    if args.camera != "off" and args.report and not args.no_report:  # what VO saw, one pair
+        Path(args.report).mkdir(parents=True, exist_ok=True)
+        o["twin.save_frame_path"] = str(Path(args.report).resolve()
+                                        / f"stereo_{args.conditions}.png")
     return o
 
 
@@ -187,10 +195,16 @@ def run(args: argparse.Namespace) -> int:
 
         result.update(drive_gps_figures(args, record, monitor, world, Path(args.report)
                                         if args.report and not args.no_report else None))
+    result["conditions"] = {"preset": args.conditions, "seed": args.seed}
     if args.report and not args.no_report:
         from mario_tools.drive_report import write_drive_report
 
         paths = write_drive_report(Path(args.report), record, result, monitor)
+        from mario_tools.drive_metrics import drive_window
+        from mario_tools.plots.terrain import write_drive_terrain
+
+        paths += write_drive_terrain(Path(args.report), overrides,
+                                     drive_window(record).xyz[:, :2])
         progress(f"mario drive: report in {args.report} ({len(paths)} files)")
     emit(result, args.json, _human)
     if not args.log_dir and code == 0:
@@ -212,7 +226,8 @@ def _default_timeout(args: argparse.Namespace) -> float:
 
 
 def _human(result: dict[str, Any]) -> str:
-    lines = [f"MARIO drove {result['route']} in the {result['world']} world: "
+    lines = [f"MARIO drove {result['route']} in the {result['world']} world "
+             f"({result.get('conditions', {}).get('preset', 'ideal')} conditions): "
              f"{result['distance_m']:.1f} m in {result['duration_s']:.1f} s sim "
              f"(real-time factor {result.get('sim_rtf') or math.nan:.1f})"]
     for key, label in (("wheel_odom", "wheel odometry"), ("vo", "stereo VO"),
