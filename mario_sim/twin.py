@@ -219,7 +219,7 @@ class Twin:
                                       params.datum_altitude_m)
         self.gps_noise = sm.GpsNoise(params.gps_horizontal_noise_m, params.gps_vertical_noise_m)
         self._gps_rng = np.random.default_rng(params.seed + 2)
-        self._sky_gps = sky_view_receiver(params.gps_model, params.make_world().trees, self.datum,
+        self._sky_gps = sky_view_receiver(params.gps_model, self.world.trees, self.datum,
                                           self._gps_rng)
         self._image_rng = np.random.default_rng(params.seed + 3)
         self._schedules = {name: _Schedule(getattr(params, f"{name}_rate_hz"))
