@@ -5,7 +5,8 @@
 
 Records the training drives with ``mario drive --camera vga --record`` (skipped when the bag
 is already there; same routes and seeds as the shipped model), then trains with
-``mario train-drift`` (ANFIS, 2 inputs x 5 MFs) and the last drive as validation. The test
+``mario train-drift`` (RBF, per-increment target: of the four kind x target pairs the one with
+the lowest validation RMSE) and the last drive as validation. The test
 drives of docs/drift.md (other routes and seeds) are never used here.
 """
 
@@ -22,7 +23,7 @@ DRIVES: dict[str, list[str]] = {
     "train_rect_12x8_s12": ["--route", "rectangle:12x8", "--seed", "12"],
     "train_orchard_15x3_s13": ["--route", "orchard-loop:15x3", "--seed", "13"],  # validation
 }
-KIND = "anfis"
+KIND = "rbf"  # lowest validation RMSE of the four (docs/drift.md, Table 7.2)
 TARGET = "increment"
 
 
