@@ -9,6 +9,7 @@ benchmarks and tests drive exactly the same twin.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field, fields
 
 import cv2
@@ -16,10 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mario_description import robot as description
-from mario_description.worlds import OrchardParams, World, flat_field, orchard
+from mario_description.worlds import OrchardParams, World, flat_field, orchard, with_terrain
+from mario_sim import camera_effects as fx
+from mario_sim import conditions as cnd
 from mario_sim import sensor_models as sm
 from mario_sim.camera_model import StereoCameraModel, preset
 from mario_sim.errors import SimConfigError
+from mario_sim.model_builder import ActuatorParams
 from mario_sim.physics import BaseState, MarioPhysics
 
 TICK_STEPS = 5  # physics steps per tick: 5 × 2 ms = 10 ms
@@ -65,6 +69,10 @@ class TwinParams:
     datum_latitude_deg: float = sm.GeodeticDatum.latitude_deg
     datum_longitude_deg: float = sm.GeodeticDatum.longitude_deg
     datum_altitude_m: float = sm.GeodeticDatum.altitude_m
+    #: field conditions preset (mario_sim.conditions): ideal | field | harsh, seeded by seed
+    conditions: str = "ideal"
+    #: preset fields overridden one by one (ROS parameters of the same names)
+    condition_overrides: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if self.world not in ("flat", "orchard"):
@@ -84,24 +92,41 @@ class TwinParams:
         if self.real_time_factor < 0:
             msg = f"real_time_factor must be >= 0 (0 = unpaced), got {self.real_time_factor}"
             raise SimConfigError(msg)
+        self.field_conditions()  # an unknown preset or a bad override fails here
 
     @classmethod
     def from_mapping(cls, values: dict[str, object]) -> TwinParams:
-        """Build from a parameter dict; unknown names are an error that lists them."""
-        known = {f.name for f in fields(cls)}
-        unknown = sorted(set(values) - known)
+        """Build from a parameter dict; unknown names are an error that lists them.
+
+        Names of :class:`mario_sim.conditions.Conditions` fields override the preset;
+        a NaN value (the node's "not set") leaves the preset's value.
+        """
+        known = {f.name for f in fields(cls)} - {"condition_overrides"}
+        overrides = {k: float(v) for k, v in values.items()  # type: ignore[arg-type]
+                     if k in cnd.CONDITION_FIELDS and not math.isnan(float(v))}  # type: ignore[arg-type]
+        rest = {k: v for k, v in values.items() if k not in cnd.CONDITION_FIELDS}
+        unknown = sorted(set(rest) - known)
         if unknown:
-            msg = f"unknown twin parameters {unknown}; known: {sorted(known)}"
+            msg = (f"unknown twin parameters {unknown}; known: {sorted(known)} and the "
+                   f"conditions fields {sorted(cnd.CONDITION_FIELDS)}")
             raise SimConfigError(msg)
-        return cls(**values)  # type: ignore[arg-type]
+        return cls(**rest, condition_overrides=overrides)  # type: ignore[arg-type]
+
+    def field_conditions(self) -> cnd.Conditions:
+        """The conditions preset with this twin's overrides."""
+        return cnd.resolve(self.conditions, self.condition_overrides)
 
     def make_world(self) -> World:
-        """The world these parameters describe."""
+        """The world these parameters describe (with the preset's ground)."""
+        c = self.field_conditions()
         if self.world == "flat":
-            return flat_field(seed=self.seed)
-        return orchard(OrchardParams(rows=self.rows, row_length_m=self.row_length_m,
-                                     row_spacing_m=self.row_spacing_m,
-                                     tree_spacing_m=self.tree_spacing_m, seed=self.seed))
+            world = flat_field(seed=self.seed)
+        else:
+            world = orchard(OrchardParams(rows=self.rows, row_length_m=self.row_length_m,
+                                          row_spacing_m=self.row_spacing_m,
+                                          tree_spacing_m=self.tree_spacing_m, seed=self.seed,
+                                          steel_post_spacing_m=c.steel_post_spacing_m))
+        return with_terrain(world, c.terrain(), self.seed)
 
     def imu_noise(self) -> sm.ImuNoise:
         """The IMU noise figures."""
@@ -163,9 +188,29 @@ class Twin:
         self.rng = np.random.default_rng(params.seed)
         self.camera: StereoCameraModel | None = (
             None if params.camera == "off" else preset(params.camera))
-        self.physics = MarioPhysics(params.make_world(), self.camera,
+        self.conditions = params.field_conditions()
+        self.imperfections = cnd.draw_imperfections(self.conditions, params.seed)
+        imp = self.imperfections
+        actuators = None
+        if imp.motor_lag_s > 0 or np.any(imp.wheel_radius_scale != 1):
+            actuators = ActuatorParams(wheel_radius_scale=tuple(imp.wheel_radius_scale),
+                                       motor_lag_s=imp.motor_lag_s)
+        self.world = params.make_world()
+        self.physics = MarioPhysics(self.world, self.camera, actuators,
                                     spawn_xy_yaw=(params.spawn_x_m, params.spawn_y_m,
-                                                  params.spawn_yaw_rad))
+                                                  params.spawn_yaw_rad),
+                                    steer_zero_offset_rad=imp.steer_zero_offset_rad,
+                                    steer_backlash_rad=imp.steer_backlash_rad)
+        self.magnetic = sm.MagneticDisturbance.from_posts(
+            self.world.posts, math.radians(self.conditions.magnetic_heading_error_deg),
+            self.conditions.magnetic_radius_m, np.random.default_rng([params.seed, 0x3A6]))
+        #: commands in flight to the servos and motor controllers: (act at s, steer, wheel)
+        self._in_flight: deque[tuple[float, NDArray[np.float64], NDArray[np.float64]]] = deque()
+        self._rate_from_counts = self.conditions.encoder_rate_from_counts > 0
+        self._last_wheel: tuple[float, NDArray[np.float64]] | None = None
+        self._effects = self.camera is not None and self.conditions.camera_effects
+        if self._effects:
+            self._init_camera_effects()
         self.imu = sm.ImuModel(params.imu_noise(), np.random.default_rng(params.seed + 1))
         self.datum = sm.GeodeticDatum(params.datum_latitude_deg, params.datum_longitude_deg,
                                       params.datum_altitude_m)
@@ -192,16 +237,27 @@ class Twin:
         return self.physics.time_s
 
     def command(self, steer_rad: NDArray[np.float64], wheel_rad_s: NDArray[np.float64]) -> None:
-        """Apply a /joint_commands sample (non-finite entries are held safe by the physics)."""
-        self.physics.command(steer_rad, wheel_rad_s)
+        """Apply a /joint_commands sample (non-finite entries are held safe by the physics).
+
+        With a ``command_delay_s`` (the serial links' latency) it acts that much later."""
+        delay = self.conditions.command_delay_s
+        if delay > 0:
+            self._in_flight.append((self.time_s + delay, np.array(steer_rad, dtype=np.float64),
+                                    np.array(wheel_rad_s, dtype=np.float64)))
+        else:
+            self.physics.command(steer_rad, wheel_rad_s)
         self._last_command_s = self.time_s
         self._stopped_by_watchdog = False
 
     def tick(self) -> TickOutput:
         """Advance one tick and return what fell due."""
         out = TickOutput(time_s=0.0)
+        while self._in_flight and self._in_flight[0][0] <= self.time_s + 1e-9:
+            _, steer, wheel = self._in_flight.popleft()
+            self.physics.command(steer, wheel)
         if (not self._stopped_by_watchdog
                 and self.time_s - self._last_command_s > self.params.command_timeout_s):
+            self._in_flight.clear()
             self.physics.command(self.physics.steer_angles_rad(), np.zeros(4))
             self._stopped_by_watchdog = True
             if math.isfinite(self._last_command_s):
@@ -216,9 +272,12 @@ class Twin:
         if s["imu"].due(t):
             dt = max(t - self._imu_last_s, 1e-6)
             self._imu_last_s = t
+            yaw_disturbance = self.magnetic.heading_error_rad(
+                self.physics.base_state().position_m[:2]) if self.magnetic else 0.0
             gyro, accel, quat = self.imu.measure(self.physics.imu_gyro_rad_s(),
                                                  self.physics.imu_accel_m_s2(),
-                                                 self.physics.imu_quat_wxyz(), dt)
+                                                 self.physics.imu_quat_wxyz(), dt,
+                                                 yaw_disturbance)
             out.imu = ImuSample(gyro, accel, quat)
         if s["ground_truth"].due(t):
             out.ground_truth = self.ground_truth()
@@ -244,13 +303,81 @@ class Twin:
 
     def _joint_sample(self) -> JointSample:
         p = self.physics
-        steer, wheel = p.steer_angles_rad(), p.wheel_angles_rad()
+        steer, wheel = p.servo_angles_rad(), p.wheel_angles_rad()
         if self.params.quantise_encoders:
             steer = sm.quantise(steer, sm.SERVO_TICK_RAD)
             wheel = sm.quantise(wheel, sm.ENCODER_TICK_RAD)
-        return JointSample(steer, p.steer_rates_rad_s(), wheel, p.wheel_speeds_rad_s())
+        rate = p.wheel_speeds_rad_s()
+        if self._rate_from_counts:  # the motor controller counts ticks over its sample period
+            t = self.time_s
+            if self._last_wheel is not None and t > self._last_wheel[0]:
+                rate = (wheel - self._last_wheel[1]) / (t - self._last_wheel[0])
+            self._last_wheel = (t, wheel)
+        return JointSample(steer, p.steer_rates_rad_s(), wheel, rate)
+
+    def _init_camera_effects(self) -> None:
+        c, cam = self.conditions, self.camera
+        assert cam is not None
+        rng = np.random.default_rng([self.params.seed, 0xCA3E])
+        self._shade: fx.ShadeMap | None = None
+        if c.sun_shadows > 0 and self.world.trees:
+            (cx, cy), (hx, hy) = self.world.ground_center_m, self.world.ground_half_m
+            self._shade = fx.ShadeMap.from_trees(self.world.trees,
+                                                 (cx - hx, cx + hx, cy - hy, cy + hy), rng)
+        self._light_phase = float(rng.uniform(0, 2 * np.pi))
+        self._exposure = fx.AutoExposure(c.auto_exposure_tau_s)
+        self._rays = fx.pixel_rays(cam.width_px, cam.height_px, cam.f_px, cam.cu_px, cam.cv_px)
+        self._far_m = 0.9 * self.physics.model.vis.map.zfar * self.physics.model.stat.extent
+        #: last frame's effect figures (exposure gain, sun scale, blur streak px), for reports
+        self.camera_state: dict[str, float] = {}
+
+    def _stereo_with_effects(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        """Shade, light along the route, lagging auto-exposure, motion blur and noise."""
+        c, cam = self.conditions, self.camera
+        assert cam is not None
+        images, depths = self.physics.render_stereo_depth()
+        x, y = self._rays
+        raws, rads = [], []
+        pose_left = self.physics.camera_pose_world("left")
+        sun = fx.light_scale(pose_left[:2, 3], c.light_variation, c.light_variation_wavelength_m,
+                             self._light_phase)
+        for side, img, depth in zip(("left", "right"), images, depths, strict=True):
+            raw = (cv2.cvtColor(img, cv2.COLOR_RGB2GRAY) if self.params.image_encoding == "mono8"
+                   else img).astype(np.float32)
+            light = np.full(depth.shape, sun, dtype=np.float32)
+            if self._shade is not None:
+                pose = pose_left if side == "left" else self.physics.camera_pose_world(side)
+                pts = fx.world_points(depth, x, y, pose)
+                # below the canopies only (their bottoms at 0.6-1.2 m; their own undersides are
+                # dark from MuJoCo's shading): fade the shade out over that band
+                below = np.clip((1.2 - pts[..., 2]) / 0.6, 0, 1) * (depth < self._far_m)
+                light *= 1 - self._shade.at(pts) * below
+            gain_px = (1 - fx.SUN_SHARE) + fx.SUN_SHARE * light
+            rads.append(raw * (gain_px if raw.ndim == 2 else gain_px[..., None]))
+            raws.append(raw)
+        # one exposure for the pair (the ZED exposes both sensors alike)
+        wanted = float(raws[0].mean()) / max(float(rads[0].mean()), 1e-3)
+        gain = self._exposure.update(wanted, 1.0 / self.params.camera_rate_hz)
+        out = []
+        streak = 0.0
+        for side, rad, depth in zip(("left", "right"), rads, depths, strict=True):
+            img = rad * gain
+            if c.exposure_time_s > 0:
+                v_cam, w_cam = self.physics.camera_twist_optical(side)
+                du, dv = fx.image_flow_px_s(depth, x, y, cam.f_px, v_cam, w_cam)
+                du, dv = du * c.exposure_time_s, dv * c.exposure_time_s
+                streak = max(streak, float(np.percentile(np.hypot(du, dv), 95)))
+                img = (fx.motion_blur(img, du, dv) if img.ndim == 2 else np.stack(
+                    [fx.motion_blur(img[..., k], du, dv) for k in range(3)], -1))
+            sigma = fx.noise_sigma(rad, gain, self.params.image_noise_std, c.dark_noise_std)
+            img = img + sigma * self._image_rng.standard_normal(img.shape, np.float32)
+            out.append(np.clip(img, 0, 255).astype(np.uint8))
+        self.camera_state = {"exposure_gain": gain, "sun_scale": sun, "blur_px_p95": streak}
+        return out[0], out[1]
 
     def _stereo_pair(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        if self._effects:
+            return self._stereo_with_effects()
         left, right = self.physics.render_stereo()
         images = []
         for img in (left, right):
