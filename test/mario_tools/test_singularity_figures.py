@@ -23,6 +23,14 @@ def test_an_icr_crossing_a_wheel_axis_demands_a_huge_rate():
     assert rate == pytest.approx(60.0, rel=0.05)
 
 
+def test_an_icr_on_the_disc_edge_demands_a_rate_bounded_by_speed_over_radius():
+    # an ICR circling wheel 2 on its 0.08 m disc edge at 0.2 m/s: dψ/dt = v / q = 2.5 rad/s
+    t = np.linspace(0, 1, 201)
+    a = 0.2 / 0.08 * t
+    icr = np.column_stack([t, 0.188 + 0.08 * np.cos(a), 0.188 + 0.08 * np.sin(a)])
+    assert demanded_steer_rate_rad_s(icr).max() == pytest.approx(2.5, rel=0.01)
+
+
 def test_figures_report_the_border_error_of_corrected_icrs():
     t = np.linspace(0, 1, 11)
     raw = np.column_stack([t, np.full_like(t, 0.188), np.full_like(t, 0.188)])  # on W2
