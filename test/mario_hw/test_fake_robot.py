@@ -31,7 +31,7 @@ def test_hw_fake_drive_round_trips_commands_through_the_devices(tmp_path):
     # be, within a servo tick (0.0057 rad)
     assert r["steer_error_rad"]["median"] < 0.05
     assert r["wheel_rate_error_rad_s"]["median"] < 0.05
-    assert 0.0 < r["command_to_state_lag_s"] <= 0.12
+    assert 0.0 <= r["command_to_state_lag_s"] <= 0.12  # 0 on a quiet machine: within a sample
     assert r["final_steer_error_rad"] < 0.006
     assert r["wheel_odom_distance_m"] > 1.0
     joy = (tmp_path / "joy.log").read_text()
