@@ -75,3 +75,14 @@ def test_ruff_is_clean():
     proc = subprocess.run([ruff, "check", str(REPO)], capture_output=True, text=True,
                           check=False)
     assert proc.returncode == 0, proc.stdout[-4000:]
+
+
+def test_only_the_hw_io_layer_opens_devices():
+    """mario_hw's protocols (herkulex, dynamixel2, roboclaw, razor) and its driver rules
+    (driver_core) are bytes and numbers only; pyserial, termios and the Dynamixel SDK live in
+    the I/O layer (serial_link, buses), ROS in the node."""
+    io_layer = {"serial_link.py", "buses.py"}
+    device_modules = {"serial", "termios", "dynamixel_sdk"}
+    offenders = [str(p.relative_to(REPO)) for p in _modules("mario_hw")
+                 if p.name not in io_layer and _imports(p) & device_modules]
+    assert not offenders, f"mario_hw modules touching devices outside the I/O layer: {offenders}"
