@@ -21,6 +21,7 @@ from mario_description.worlds import TerrainParams
 from mario_sim.errors import SimConfigError
 
 _TERRAIN_FIELDS = tuple(f.name for f in fields(TerrainParams))
+_GROUND = TerrainParams()  # the ideal ground: Conditions' ground defaults are its own
 
 
 @dataclass(frozen=True)
@@ -32,28 +33,28 @@ class Conditions:
     its nominal wheel radius, zero steering offsets and perfect motors (as the real one did).
     """
 
-    # --- ground (TerrainParams) -------------------------------------------------------------
-    bump_rms_m: float = 0.0
-    bump_wavelength_min_m: float = 0.3
-    bump_wavelength_max_m: float = 3.0
-    rut_depth_m: float = 0.0
-    rut_width_m: float = 0.3
-    rut_gauge_m: float = 1.3
-    ridge_height_m: float = 0.0
-    ridge_width_m: float = 1.2
-    cross_slope_rad: float = 0.0
-    tramline_spacing_m: float = 3.0
-    wet_fraction: float = 0.0
-    mud_fraction: float = 0.0
-    patch_size_m: float = 4.0
-    mu_dry_min: float = 0.55
-    mu_dry_max: float = 0.75
-    mu_wet_min: float = 0.35
-    mu_wet_max: float = 0.50
-    mu_mud_min: float = 0.15
-    mu_mud_max: float = 0.30
-    grid_m: float = 0.1
-    friction_cell_m: float = 0.25
+    # --- ground (TerrainParams: the same names, its defaults) ---------------------------------
+    bump_rms_m: float = _GROUND.bump_rms_m
+    bump_wavelength_min_m: float = _GROUND.bump_wavelength_min_m
+    bump_wavelength_max_m: float = _GROUND.bump_wavelength_max_m
+    rut_depth_m: float = _GROUND.rut_depth_m
+    rut_width_m: float = _GROUND.rut_width_m
+    rut_gauge_m: float = _GROUND.rut_gauge_m
+    ridge_height_m: float = _GROUND.ridge_height_m
+    ridge_width_m: float = _GROUND.ridge_width_m
+    cross_slope_rad: float = _GROUND.cross_slope_rad
+    tramline_spacing_m: float = _GROUND.tramline_spacing_m
+    wet_fraction: float = _GROUND.wet_fraction
+    mud_fraction: float = _GROUND.mud_fraction
+    patch_size_m: float = _GROUND.patch_size_m
+    mu_dry_min: float = _GROUND.mu_dry_min
+    mu_dry_max: float = _GROUND.mu_dry_max
+    mu_wet_min: float = _GROUND.mu_wet_min
+    mu_wet_max: float = _GROUND.mu_wet_max
+    mu_mud_min: float = _GROUND.mu_mud_min
+    mu_mud_max: float = _GROUND.mu_mud_max
+    grid_m: float = _GROUND.grid_m
+    friction_cell_m: float = _GROUND.friction_cell_m
     # --- the robot as built -----------------------------------------------------------------
     wheel_radius_error_max_frac: float = 0.0  # each wheel's true radius r·(1 + U(±max))
     servo_zero_offset_max_deg: float = 0.0    # each steering zero off by U(±max)

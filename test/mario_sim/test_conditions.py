@@ -239,3 +239,16 @@ def test_commands_reach_the_motors_after_the_serial_latency():
             started = twin.time_s - t0
     assert started is not None and delay <= started < delay + 0.06
     twin.close()
+
+
+def test_ideal_ground_is_terrain_params_defaults_and_names_match() -> None:
+    """Conditions carries TerrainParams' fields by name; a field added to one and not the
+    other, or a default that drifts, would make `ideal` a different ground."""
+    from dataclasses import fields
+
+    from mario_description.worlds import TerrainParams
+
+    terrain_names = {f.name for f in fields(TerrainParams)}
+    assert terrain_names <= set(cnd.CONDITION_FIELDS)
+    assert cnd.Conditions().terrain() == TerrainParams()
+    assert cnd.resolve("field").terrain().bump_rms_m == cnd.PRESET_CHANGES["field"]["bump_rms_m"]
