@@ -43,6 +43,12 @@ class Row:
     quick: tuple[str, ...] | None = None  # stand-in argv for --quick (None: skipped)
     shown: str | None = None       # the command as the table prints it (default: argv)
     extra: tuple[str, ...] = field(default_factory=tuple)  # argv the table leaves out
+    runs_as: str | None = None     # another row's file stem: same command, read again
+
+    @property
+    def stem(self) -> str:
+        """The saved run this row reads (OUT/runs/STEM.json)."""
+        return self.runs_as or self.name
 
 
 def _get(d: Any, path: str) -> Any:
@@ -111,7 +117,7 @@ DRIVES = (
         lambda d: _join(_fmt(_get(d, "vo.err_3d_pct"), " %"), _fmt(_get(d, "fused.max_2d_m"),
                                                                    " m")),
         "3-D 0.8 %, max 3.77 m",
-        quick=None),
+        quick=None, runs_as="orchard_vga"),
     Row("orchard_vga_same_seed", ("drive", "--route", "orchard-loop:20x3", "--camera", "vga",
                                   "--repeat", "2", "--same-seed", "--no-report"),
         "two same-seed camera runs: gap of VO / fused 2-D RMSE",
@@ -133,7 +139,7 @@ DRIVES = (
         "sky-view GPS (docs/fusion.md): fix / RTK fraction; fused max 2-D error, m; worst "
         "error where an alley is left, m",
         lambda d: f"{_fmt(_get(d, 'gps.fix_fraction'))} / {_fmt(_get(d, 'gps.rtk_fraction'))}; "
-                  f"{_fmt(_get(d, 'fused.max_m'), ' m')}; "
+                  f"{_fmt(_get(d, 'fused.max_2d_m'), ' m')}; "
                   f"{_fmt(_get(d, 'row_ends.max_error_m'), ' m')}",
         "1 m at the end of a 100 m row is acceptable", quick=None),
     Row("rectangle_25x15_vga", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
@@ -238,7 +244,7 @@ def run_row(row: Row, out: Path, quick: bool, force: bool, timeout_s: float) -> 
     argv = row.quick if quick else row.argv
     if argv is None:
         return None
-    path = out / "runs" / f"{row.name}.json"
+    path = out / "runs" / f"{row.stem}.json"
     if path.exists() and not force:
         return json.loads(path.read_text())["result"]
     cmd = [sys.executable, "-m", "mario_tools.cli", *argv, "--json"]
@@ -272,7 +278,7 @@ def table(out: Path, quick: bool, sections: list[str]) -> tuple[str, dict[str, A
                   "| --- | --- | --- | --- |"]
         for row in rows:
             argv = row.quick if quick else row.argv
-            path = out / "runs" / f"{row.name}.json"
+            path = out / "runs" / f"{row.stem}.json"
             if argv is None or not path.exists():
                 continue
             saved = json.loads(path.read_text())
