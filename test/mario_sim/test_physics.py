@@ -106,6 +106,28 @@ def test_steering_rate_is_limited_like_the_servo(flat):
     assert np.all(p.steer_angles_rad() > 0.3)
 
 
+@pytest.mark.xfail(strict=True, reason=(
+    "open (issue 14): nothing models the servo motor's back-EMF, so a saturated 1 N m servo "
+    "accelerates the 0.004 kg m^2 steering at 250 rad/s^2 past its slewed target to ~10 rad/s; "
+    "a torque-speed-line damping (effort / rated speed = 0.159 N m s/rad) keeps it at 5.4 rad/s "
+    "but then the icr-sweep's measured wheel at the axis stalls with avoidance (docs/sim.md)"))
+def test_steering_joint_never_outruns_the_servo_rated_speed(flat):
+    """Steps of 1.2 rad back and forth while the wheels roll: the target slews at 6.3 rad/s
+    and the joint itself, pushed by a saturated 1 N m servo against ground scrub, must stay
+    below the URDF's rated 6.3 rad/s, as a real servo's motor cannot outrun its no-load
+    speed (the icr-sweep drive measured 10-11 rad/s on /joint_states)."""
+    p = MarioPhysics(flat)
+    _settle(p)
+    fastest = 0.0
+    for k in range(8):
+        p.command(np.full(4, 0.6 if k % 2 else -0.6), np.full(4, 3.0))
+        for _ in range(50):  # 0.5 s in 10 ms ticks
+            p.step(5)
+            fastest = max(fastest, float(np.abs(p.steer_rates_rad_s()).max()))
+    assert fastest > 3.0  # it did move at speed
+    assert fastest <= 6.3
+
+
 def test_non_finite_commands_are_held_safe(flat):
     p = MarioPhysics(flat)
     _settle(p)
