@@ -9,3 +9,7 @@ class SimConfigError(ValueError):
 
 class ModelBuildError(RuntimeError):
     """The MuJoCo model could not be generated from the URDF and world."""
+
+
+class LockstepStalled(RuntimeError):
+    """A lockstep stream kept lapsing: a consumer stopped answering the twin's samples."""

@@ -27,7 +27,7 @@ from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, NavSatFix
 
 from mario_sim import ros_conversions as conv
 from mario_sim.conditions import CONDITION_FIELDS
-from mario_sim.errors import SimConfigError
+from mario_sim.errors import LockstepStalled, SimConfigError
 from mario_sim.twin import Twin, TwinParams
 
 _RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -58,6 +58,9 @@ class TwinNode(Node):
         self.declare_parameter("lockstep", False)
         self.declare_parameter("lockstep_topics", ["/joint_commands:0.04"])
         self.declare_parameter("lockstep_max_wait_s", 2.0)
+        # a stream that lapses (silent past lockstep_max_wait_s) more than this many times
+        # stops the twin with an error instead of crawling on (0: never)
+        self.declare_parameter("lockstep_max_lapses", 0)
         # one stereo pair written as a PNG (left | right) once sim time passes save_frame_at_s
         self.declare_parameter("save_frame_path", "")
         self.declare_parameter("save_frame_at_s", 5.0)
@@ -71,6 +74,9 @@ class TwinNode(Node):
         self.lockstep_leads = parse_lockstep_topics(
             list(self.get_parameter("lockstep_topics").value))
         self.lockstep_max_wait_s = float(self.get_parameter("lockstep_max_wait_s").value)
+        self.lockstep_max_lapses = int(self.get_parameter("lockstep_max_lapses").value)
+        #: how often each lockstep stream lapsed
+        self.lockstep_lapses: dict[str, int] = {}
         self.save_frame_path = str(self.get_parameter("save_frame_path").value)
         self.save_frame_at_s = float(self.get_parameter("save_frame_at_s").value)
         #: sim time each lockstep topic was last heard; None = not yet / lapsed
@@ -202,9 +208,21 @@ class TwinNode(Node):
             self.executor.spin_once(timeout_sec=0.005)
             due = [t for t in due if self.last_heard_s[t] < out.time_s - 1e-6]
         for topic in due:
-            self.last_heard_s[topic] = None
-            self.get_logger().info(f"lockstep: {topic} silent for {self.lockstep_max_wait_s} s "
-                                   "wall; no longer waiting for it")
+            self.lapse(topic)
+
+    def lapse(self, topic: str) -> None:
+        """A lockstep stream stayed silent past the wait: stop waiting for it, say so, and
+        stop the twin (:class:`LockstepStalled`) once it has done so too often."""
+        self.last_heard_s[topic] = None
+        n = self.lockstep_lapses[topic] = self.lockstep_lapses.get(topic, 0) + 1
+        self.get_logger().warning(f"lockstep: {topic} silent for {self.lockstep_max_wait_s} s "
+                                  f"wall (lapse {n}); no longer waiting for it")
+        if 0 < self.lockstep_max_lapses < n:
+            msg = (f"lockstep: {topic} lapsed {n} times (lockstep_max_lapses "
+                   f"{self.lockstep_max_lapses}): its node is not answering the twin's "
+                   "samples (lost messages or a stalled consumer); stopping instead of "
+                   "crawling")
+            raise LockstepStalled(msg)
 
 
 def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None:
@@ -293,9 +311,7 @@ def _wait_for_controller(node: TwinNode, executor: SingleThreadedExecutor) -> No
         executor.spin_once(timeout_sec=0.005)
     for t in waiting:
         if node.last_heard_s[t] == before[t]:
-            node.last_heard_s[t] = None
-            node.get_logger().info(f"lockstep: {t} silent for {node.lockstep_max_wait_s} s "
-                                   "wall; no longer waiting for it")
+            node.lapse(t)
 
 
 def run(node: TwinNode, executor: SingleThreadedExecutor) -> None:
@@ -335,6 +351,9 @@ def main(args: list[str] | None = None) -> int:
     except SimConfigError as err:
         print(f"mario twin: {err}", file=sys.stderr)
         return 2
+    except LockstepStalled as err:
+        print(f"mario twin: {err}", file=sys.stderr)
+        return 3
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:

@@ -79,6 +79,9 @@ def lockstep_setup() -> dict[str, Any]:
         "twin.lockstep": True,
         "twin.clock_rate_hz": 100.0,  # the base runs at 100 Hz in drives
         "twin.lockstep_max_wait_s": 10.0,
+        # a consumer that keeps missing its samples (lost images, a stalled VO) ends the drive
+        # with an error after a few 10 s waits instead of crawling (a VO restart is one lapse)
+        "twin.lockstep_max_lapses": 3,
         "twin.lockstep_topics": ["/joint_commands:0.01", "/route/cmd_vel_stamped:0.01",
                                  "/wheel/odom:0"],
         "route.rate_hz": 100.0,

@@ -1,11 +1,20 @@
-"""The twin's lockstep rule (pure): hold sim time when a command stream falls behind."""
+"""The twin's lockstep rule (pure): hold sim time when a command stream falls behind; and a
+stream that keeps lapsing stops a real twin process."""
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
+import time
+
 import pytest
+import rclpy
+from geometry_msgs.msg import Twist
 
 from mario_sim.errors import SimConfigError
 from mario_sim.twin_node import lockstep_waiting_for, parse_lockstep_topics
+from mario_tools.ros_env import free_domain_id, graph_env, release_domain_id
 
 LEADS = {"/joint_commands": 0.04, "/cmd_vel": 0.12}
 
@@ -28,3 +37,38 @@ def test_topic_specs_parse_and_bad_ones_are_refused():
         parse_lockstep_topics(["/odom:0.1"])
     with pytest.raises(SimConfigError, match="not a number"):
         parse_lockstep_topics(["/cmd_vel:soon"])
+
+
+@pytest.mark.slow
+def test_a_stream_that_keeps_lapsing_stops_the_twin_loudly(tmp_path):
+    """lockstep_max_lapses: a consumer that keeps missing its samples ends the twin with exit
+    code 3 and a message naming the stream, instead of a 10 s crawl per sample (issue 12)."""
+    domain = free_domain_id()
+    log = tmp_path / "twin.log"
+    try:
+        with log.open("w") as out:
+            twin = subprocess.Popen(
+                [sys.executable, "-m", "mario_sim.twin_node", "--ros-args",
+                 "-p", "world:=flat", "-p", "lockstep:=true", "-p", "real_time_factor:=0.0",
+                 "-p", 'lockstep_topics:=["/cmd_vel:0.01"]', "-p", "lockstep_max_wait_s:=0.3",
+                 "-p", "lockstep_max_lapses:=2", "-p", "wait_for_commands_s:=0.5"],
+                env=graph_env(domain), stdout=out, stderr=subprocess.STDOUT)
+        env = graph_env(domain)
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        rclpy.init()
+        node = rclpy.create_node("lapsing_consumer")
+        pub = node.create_publisher(Twist, "/cmd_vel", 10)
+        deadline = time.monotonic() + 60
+        while twin.poll() is None and time.monotonic() < deadline:
+            pub.publish(Twist())  # heard once, then silent past the wait: one lapse each
+            time.sleep(0.6)
+        node.destroy_node()
+        rclpy.shutdown()
+        code = twin.wait(timeout=10)
+    finally:
+        if twin.poll() is None:
+            twin.kill()
+        release_domain_id(domain)
+    text = log.read_text()
+    assert code == 3, text[-2000:]
+    assert "/cmd_vel lapsed 3 times" in text
