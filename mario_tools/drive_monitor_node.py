@@ -20,7 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
-from sensor_msgs.msg import JointState, NavSatFix
+from sensor_msgs.msg import CameraInfo, JointState, NavSatFix
 from std_msgs.msg import Bool
 
 from mario_tools.drive_metrics import DriveRecord
@@ -98,6 +98,9 @@ class DriveMonitor:
                 n.create_subscription(PointStamped, topic,
                                       lambda m, t=topic: self._on_icr(t, m), _RELIABLE)
         n.create_subscription(DiagnosticStatus, "/vo/quality", self._on_quality, _RELIABLE)
+        # one right camera_info per rendered stereo pair (the twin publishes one per side)
+        self.pair_stamps: set[float] = set()
+        n.create_subscription(CameraInfo, "/stereo/right/camera_info", self._on_pair, _SENSOR)
         n.create_subscription(Bool, "/route/done", self._on_done, _LATCHED)
         self.gps_fixes: list[list[float]] = []  # t, NavSatStatus status, horizontal variance
         n.create_subscription(NavSatFix, "/gps/fix", self._on_fix, qos_profile_sensor_data)
@@ -158,6 +161,10 @@ class DriveMonitor:
     def _on_icr(self, topic: str, msg: PointStamped) -> None:
         with self._lock:
             self.icr[topic].append([_stamp(msg), msg.point.x, msg.point.y])
+
+    def _on_pair(self, msg: CameraInfo) -> None:
+        with self._lock:
+            self.pair_stamps.add(_stamp(msg))
 
     def _on_quality(self, msg: DiagnosticStatus) -> None:
         with self._lock:
@@ -234,7 +241,10 @@ class DriveMonitor:
                                       "p95": float(np.percentile(ms, 95))}
             failed = sum(q.get("failed", "False").lower() in ("true", "1") for q in
                          self.vo_quality)
-            out["vo_frames"] = {"total": len(self.vo_quality), "failed": failed}
+            # pairs_rendered: what the twin published; total < pairs_rendered means pairs
+            # were lost on the way to VO (or VO skipped them)
+            out["vo_frames"] = {"total": len(self.vo_quality), "failed": failed,
+                                "pairs_rendered": len(self.pair_stamps)}
         if self.joint_cmd:
             from mario_tools.singularity_figures import singularity_figures
 

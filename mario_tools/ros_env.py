@@ -20,6 +20,9 @@ _DOMAINS = (*range(1, 102), *range(215, 233))
 _DISCOVERY_RANGES = ("LOCALHOST", "SUBNET", "OFF", "SYSTEM_DEFAULT")
 #: One lock file per domain: graphs started on this machine never pick a domain in use.
 _LOCK_DIR = Path(tempfile.gettempdir()) / "mario-ros-domains"
+#: Fast DDS profile for large messages (HD720 stereo): an 8 MiB shared-memory segment
+LARGE_DATA_PROFILE = Path(__file__).with_name("fastdds_large_data.xml")
+_PROFILE_VARS = ("FASTRTPS_DEFAULT_PROFILES_FILE", "FASTDDS_DEFAULT_PROFILES_FILE")
 _held: dict[int, int] = {}
 
 
@@ -73,6 +76,9 @@ def graph_env(domain_id: int, discovery: str = "LOCALHOST",
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = discovery
     env.setdefault("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+    if env["RMW_IMPLEMENTATION"] == "rmw_fastrtps_cpp" and not any(v in env for v in
+                                                                  _PROFILE_VARS):
+        env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LARGE_DATA_PROFILE)  # the user's wins
     env.setdefault("MUJOCO_GL", "egl")
     env["PYTHONUNBUFFERED"] = "1"
     return env
@@ -80,4 +86,4 @@ def graph_env(domain_id: int, discovery: str = "LOCALHOST",
 
 def apply_to_current_process(domain_id: int, discovery: str = "LOCALHOST") -> None:
     """Set the graph variables in this process (before rclpy.init)."""
-    os.environ.update(graph_env(domain_id, discovery, base={}))
+    os.environ.update(graph_env(domain_id, discovery))  # what the user set stays

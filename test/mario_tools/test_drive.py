@@ -48,7 +48,25 @@ def test_short_camera_drive_reports_vo_and_fusion(tmp_path):
     # the issue's floor is 2 % on long drives; a 12 m drive at 5 Hz is well inside it
     assert result["vo"]["err_2d_pct"] < 2.0
     assert result["vo_frames"]["failed"] <= 2
+    assert result["vo_frames"]["total"] == result["vo_frames"]["pairs_rendered"] > 50
     assert result["vo_ms_per_frame"]["median"] > 0
+
+
+def test_hd720_drive_gets_every_rendered_pair_to_vo():
+    """The ZED's working resolution through the real graph (issue 12): 1280x720 stereo pairs
+    are 900 KiB an image, beyond Fast DDS's default shared-memory segment, which lost one
+    image of each pair and left lockstep waiting 10 s a frame; every pair reaches VO now."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "crab-square:0.5",
+         "--camera", "hd720", "--camera-rate", "5", "--json", "--no-report"],
+        capture_output=True, text=True, timeout=280, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout)
+    assert result["distance_m"] == pytest.approx(2.0, rel=0.1)
+    frames = result["vo_frames"]
+    assert frames["total"] == frames["pairs_rendered"] > 20
+    assert frames["failed"] <= 2
+    assert result["vo"]["err_2d_pct"] < 3.0
 
 
 def _icr_sweep(*extra: str) -> dict:
