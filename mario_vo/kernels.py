@@ -30,15 +30,218 @@ def _is_extremum(resp: NDArray[np.float32], r: int, c: int, n: int, sign: float)
 
 
 @njit(cache=True, nogil=True)
+def _max2(a: NDArray[np.float32], b: NDArray[np.float32], out: NDArray[np.float32],
+          m: int) -> None:
+    """out[c] = max(a[c], b[c]) for c < m, NaN ignored (NaN only where both are). out must not
+    overlap a or b: then LLVM vectorises it (it did not vectorise the in-place form)."""
+    for c in range(m):
+        x = a[c]
+        y = b[c]
+        out[c] = y if (y > x or x != x) else x
+
+
+@njit(cache=True, nogil=True)
+def _min2(a: NDArray[np.float32], b: NDArray[np.float32], out: NDArray[np.float32],
+          m: int) -> None:
+    """out[c] = min(a[c], b[c]) for c < m, NaN ignored (as _max2)."""
+    for c in range(m):
+        x = a[c]
+        y = b[c]
+        out[c] = y if (y < x or x != x) else x
+
+
+@njit(cache=True, nogil=True)
+def _column_extrema(resp: NDArray[np.float32], r: int, n: int, omax: NDArray[np.float32],
+                    omin: NDArray[np.float32], sa: NDArray[np.float32],
+                    sb: NDArray[np.float32]) -> None:
+    """omax / omin[c]: max / min of resp[r - n .. r + n, c] (NaN ignored), chained one row at
+    a time through the scratch rows sa / sb (n >= 1)."""
+    w = resp.shape[1]
+    src = resp[r - n]
+    last = 2 * n
+    for k in range(1, last + 1):
+        nxt = resp[r - n + k]
+        if k == last:
+            _max2(src if k == 1 else (sa if k % 2 == 0 else sb), nxt, omax, w)
+        elif k % 2 == 1:
+            _max2(src if k == 1 else sb, nxt, sa, w)
+        else:
+            _max2(sa, nxt, sb, w)
+    for k in range(1, last + 1):
+        nxt = resp[r - n + k]
+        if k == last:
+            _min2(src if k == 1 else (sa if k % 2 == 0 else sb), nxt, omin, w)
+        elif k % 2 == 1:
+            _min2(src if k == 1 else sb, nxt, sa, w)
+        else:
+            _min2(sa, nxt, sb, w)
+
+
+@njit(cache=True, nogil=True)
+def _row_run_extrema(vmax: NDArray[np.float32], vmin: NDArray[np.float32], n: int,
+                     omax: NDArray[np.float32], omin: NDArray[np.float32],
+                     pa: NDArray[np.float32], pb: NDArray[np.float32],
+                     qa: NDArray[np.float32], qb: NDArray[np.float32]) -> None:
+    """omax[c] / omin[c] = max of vmax / min of vmin over [c, c + 2n], c < w - 2n, by doubling
+    spans (scratch p / q alternate), then two overlapping spans cover the run."""
+    w = vmax.shape[0]
+    size = 2 * n + 1
+    big = 1
+    while 2 * big <= size:
+        big *= 2
+    m = w - 2 * n
+    span = 1
+    stage = 0  # 0: in v, 1: in p, 2: in q
+    while span < big:
+        valid = w + 1 - 2 * span
+        if stage == 0:
+            _max2(vmax, vmax[span:], pa, valid)
+            _min2(vmin, vmin[span:], pb, valid)
+            stage = 1
+        elif stage == 1:
+            _max2(pa, pa[span:], qa, valid)
+            _min2(pb, pb[span:], qb, valid)
+            stage = 2
+        else:
+            _max2(qa, qa[span:], pa, valid)
+            _min2(qb, qb[span:], pb, valid)
+            stage = 1
+        span *= 2
+    rest = size - big
+    if stage == 0:
+        _max2(vmax, vmax[rest:], omax, m)
+        _min2(vmin, vmin[rest:], omin, m)
+    elif stage == 1:
+        _max2(pa, pa[rest:], omax, m)
+        _min2(pb, pb[rest:], omin, m)
+    else:
+        _max2(qa, qa[rest:], omax, m)
+        _min2(qb, qb[rest:], omin, m)
+
+
+@njit(cache=True, nogil=True)
 def nms(resp: NDArray[np.float32], n: int, tau: float, border: int
         ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
     """Local maxima (> tau, >= every neighbour) and minima (< -tau, <= every neighbour) in a
-    (2n+1)^2 window, border px kept free: rows, cols, is_max (minima first, row-major).
+    (2n+1)^2 window, border px kept free: rows, cols, is_max (minima first; each in libviso2's
+    (n+1)^2 block order: blocks row-major, pixels row-major within a block).
 
-    libviso2's block scheme: only the extremum of each (n+1)^2 block can be one of its window
-    (the block lies inside the window), so each block's max and min are checked, not every
-    pixel.
+    A pixel is a maximum of its window iff it is >= the window's max, here from a separable
+    max filter over the block row's rows (columns, then runs along the row: whole-row
+    element-wise selects that vectorise) instead of a branchy per-candidate window scan; so
+    every tied pixel of a plateau that is an extremum of its window is kept, as the dilate
+    test did (detection stays shift-equivariant). The set and the order are those of the
+    block scheme (:func:`_nms_blocks`), which still runs where the window could leave the
+    image (n > border) or n < 1.
     """
+    h, w = resp.shape
+    if n > border or n < 1:
+        return _nms_blocks(resp, n, tau, border)
+    step = n + 1
+    r_lo = border
+    r_hi = h - border
+    c_hi = w - border
+    if r_hi <= r_lo or c_hi <= border:
+        return np.empty(0, np.int64), np.empty(0, np.int64), np.zeros(0, np.bool_)
+    cap = h * w
+    pmin = np.empty(cap, np.int64)
+    pmax = np.empty(cap, np.int64)
+    vmax = np.empty(w, np.float32)
+    vmin = np.empty(w, np.float32)
+    sa = np.empty(w, np.float32)
+    sb = np.empty(w, np.float32)
+    qa = np.empty(w, np.float32)
+    qb = np.empty(w, np.float32)
+    # window max / min of the block row's rows, column c at [i, c - n]
+    wmax = np.empty((step, w), np.float32)
+    wmin = np.empty((step, w), np.float32)
+    # per column of the block row: how many of its pixels pass, and the sum of their rows
+    # (the row itself when one does); branch-free, so a block's usual single extremum is found
+    # without scanning it
+    nx = np.zeros(w, np.int64)
+    nn = np.zeros(w, np.int64)
+    rx = np.zeros(w, np.int64)
+    rn = np.zeros(w, np.int64)
+    nmin = 0
+    nmax = 0
+    for r0 in range(r_lo, r_hi, step):
+        r_end = min(r0 + step, r_hi)
+        for c in range(w):
+            nx[c] = 0
+            nn[c] = 0
+            rx[c] = 0
+            rn[c] = 0
+        for r in range(r0, r_end):
+            i = r - r0
+            _column_extrema(resp, r, n, vmax, vmin, sa, sb)
+            _row_run_extrema(vmax, vmin, n, wmax[i], wmin[i], sa, sb, qa, qb)
+            row = resp[r, n:]
+            ox = wmax[i]
+            on = wmin[i]
+            fx = nx[n:]
+            fn = nn[n:]
+            gx = rx[n:]
+            gn = rn[n:]
+            for c in range(w - 2 * n):
+                x = row[c]
+                okx = (x > tau) & (x >= ox[c])
+                okn = (x < -tau) & (x <= on[c])
+                fx[c] += okx
+                fn[c] += okn
+                gx[c] += okx * i
+                gn[c] += okn * i
+        for c0 in range(border, c_hi, step):
+            c_end = min(c0 + step, c_hi)
+            tx = 0
+            tn = 0
+            cx = 0
+            cn = 0
+            for c in range(c0, c_end):
+                tx += nx[c]
+                tn += nn[c]
+                cx += (nx[c] > 0) * c
+                cn += (nn[c] > 0) * c
+            if tx == 1:
+                pmax[nmax] = (r0 + rx[cx]) * w + cx
+                nmax += 1
+            elif tx > 1:
+                # a plateau: every passing pixel, row-major
+                for r in range(r0, r_end):
+                    for c in range(c0, c_end):
+                        x = resp[r, c]
+                        if x > tau and x >= wmax[r - r0, c - n]:
+                            pmax[nmax] = r * w + c
+                            nmax += 1
+            if tn == 1:
+                pmin[nmin] = (r0 + rn[cn]) * w + cn
+                nmin += 1
+            elif tn > 1:
+                for r in range(r0, r_end):
+                    for c in range(c0, c_end):
+                        x = resp[r, c]
+                        if x < -tau and x <= wmin[r - r0, c - n]:
+                            pmin[nmin] = r * w + c
+                            nmin += 1
+    rows = np.empty(nmin + nmax, np.int64)
+    cols = np.empty(nmin + nmax, np.int64)
+    flag = np.zeros(nmin + nmax, np.bool_)
+    for k in range(nmin):
+        rows[k] = pmin[k] // w
+        cols[k] = pmin[k] - rows[k] * w
+    for k in range(nmax):
+        rows[nmin + k] = pmax[k] // w
+        cols[nmin + k] = pmax[k] - rows[nmin + k] * w
+    flag[nmin:] = True
+    return rows, cols, flag
+
+
+@njit(cache=True, nogil=True)
+def _nms_blocks(resp: NDArray[np.float32], n: int, tau: float, border: int
+        ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    """:func:`nms` pixel by pixel, libviso2's block scheme: only the extremum of each (n+1)^2
+    block can be one of its window (the block lies inside the window), so each block's max and
+    min (and their ties) are checked against their window. Used where the window can leave the
+    image (n > border)."""
     h, w = resp.shape
     step = n + 1
     cap = h * w
