@@ -343,6 +343,24 @@ def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
     n = src_idx.shape[0]
     nd = src_desc.shape[1]
     out = np.full(n, -1, np.int64)
+    nk = keys.shape[0]
+    if nk == 0:
+        return out
+    # start[k]: first position whose key is >= k (searchsorted, left), for every key value up
+    # to the largest, built in one pass instead of two binary searches per grid row and source
+    top = keys[nk - 1] + 1
+    start = np.empty(top + 1, np.int64)
+    q = 0
+    for k in range(top + 1):
+        while q < nk and keys[q] < k:
+            q += 1
+        start[k] = q
+    # destination positions in key order: the candidate scan reads them contiguously
+    su = np.empty(nk, np.int64)
+    sv = np.empty(nk, np.int64)
+    for q in range(nk):
+        su[q] = dst_uv[sorted_dst[q], 0]
+        sv[q] = dst_uv[sorted_dst[q], 1]
     for i in range(n):
         if hi_v[i] < 0 or hi_u[i] < 0 or lo_u[i] > hi_u[i] or lo_v[i] > hi_v[i]:
             continue
@@ -351,18 +369,24 @@ def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
         c0 = min(max(lo_u[i] // cell_w, 0), ncols - 1)
         c1 = min(max(hi_u[i] // cell_w, 0), ncols - 1)
         s = src_idx[i]
+        lu = lo_u[i]
+        hu = hi_u[i]
+        lv = lo_v[i]
+        hv = hi_v[i]
         best = 1 << 40
         bj = -1
         for row in range(r0, r1 + 1):
             base = (src_cls[s] * nrows + row) * ncols
-            a = np.searchsorted(keys, base + c0)
-            b = np.searchsorted(keys, base + c1, side="right")
+            ka = base + c0
+            kb = base + c1 + 1
+            a = nk if ka > top else start[ka]
+            b = nk if kb > top else start[kb]
             for p in range(a, b):
-                j = sorted_dst[p]
-                u = dst_uv[j, 0]
-                v = dst_uv[j, 1]
-                if u < lo_u[i] or u > hi_u[i] or v < lo_v[i] or v > hi_v[i]:
+                u = su[p]
+                v = sv[p]
+                if u < lu or u > hu or v < lv or v > hv:
                     continue
+                j = sorted_dst[p]
                 sad = 0
                 for k in range(nd):
                     sad += abs(np.int64(src_desc[s, k]) - np.int64(dst_desc[j, k]))
@@ -401,6 +425,12 @@ def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArr
     ns = 2 * search + 1
     src = np.empty(npx)
     cost = np.empty((ns, ns))
+    # the destination's search region as floats, and its per-shift window sums
+    span = side + ns - 1
+    reg = np.empty((span, span))
+    row_w = np.empty((span, ns))
+    row_ww = np.empty((span, ns))
+    acc = np.empty(ns)
     gu = np.empty(npx)
     gv = np.empty(npx)
     for i in range(m):
@@ -420,20 +450,63 @@ def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArr
         mean /= npx
         for k in range(npx):
             src[k] -= mean
+        r0 = dv_i - search - half
+        c0 = du_i - search - half
+        for a in range(span):
+            for b in range(span):
+                reg[a, b] = float(dst_img[r0 + a, c0 + b])
+        # sum and sum of squares of each shifted window: integers far below 2^53, so box
+        # sums give the very same doubles as the per-pixel loops did
+        for a in range(span):
+            for sx in range(ns):
+                t1 = 0.0
+                t2 = 0.0
+                for b in range(side):
+                    x = reg[a, sx + b]
+                    t1 += x
+                    t2 += x * x
+                row_w[a, sx] = t1
+                row_ww[a, sx] = t2
         for sy in range(ns):
+            # the cross term is not exact: each shift's sum keeps the (a, b) order, the
+            # shifts only run side by side
+            if ns == 7:
+                # the default +-3 search: seven independent sums in registers
+                q0 = q1 = q2 = q3 = q4 = q5 = q6 = 0.0
+                for a in range(side):
+                    ra = reg[sy + a]
+                    for b in range(side):
+                        wv = src[a * side + b]
+                        q0 += ra[b] * wv
+                        q1 += ra[b + 1] * wv
+                        q2 += ra[b + 2] * wv
+                        q3 += ra[b + 3] * wv
+                        q4 += ra[b + 4] * wv
+                        q5 += ra[b + 5] * wv
+                        q6 += ra[b + 6] * wv
+                acc[0] = q0
+                acc[1] = q1
+                acc[2] = q2
+                acc[3] = q3
+                acc[4] = q4
+                acc[5] = q5
+                acc[6] = q6
+            else:
+                for sx in range(ns):
+                    acc[sx] = 0.0
+                for a in range(side):
+                    ra = reg[sy + a]
+                    for b in range(side):
+                        wv = src[a * side + b]
+                        for sx in range(ns):
+                            acc[sx] += ra[sx + b] * wv
             for sx in range(ns):
                 s_w = 0.0
                 s_ww = 0.0
-                s_ws = 0.0
-                r0 = dv_i - search + sy - half
-                c0 = du_i - search + sx - half
                 for a in range(side):
-                    for b in range(side):
-                        x = float(dst_img[r0 + a, c0 + b])
-                        s_w += x
-                        s_ww += x * x
-                        s_ws += x * src[a * side + b]
-                cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * s_ws
+                    s_w += row_w[sy + a, sx]
+                    s_ww += row_ww[sy + a, sx]
+                cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * acc[sx]
         bv = 0
         bu = 0
         bc = cost[0, 0]

@@ -67,3 +67,152 @@ def test_nms_of_an_image_without_room_for_a_block_is_empty() -> None:
     for shape in ((16, 40), (40, 16), (10, 10)):
         rows, cols, flag = kernels.nms(np.ones(shape, np.float32) * 99, 3, 1.0, 8)
         assert len(rows) == len(cols) == len(flag) == 0
+
+
+def _ref_refine(src_img: np.ndarray, src_uv: np.ndarray, dst_img: np.ndarray,
+                dst_uv: np.ndarray, half: int, search: int, lk_steps: int, subpixel: bool
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """kernels.refine in numpy: zero-mean SSD over the integer shifts (sequential sums where
+    the order rounds: np.cumsum), parabola vertex, Lucas-Kanade steps."""
+    def seq(x: np.ndarray) -> float:
+        return float(np.cumsum(x.ravel())[-1])
+
+    out = dst_uv.astype(np.float64).copy()
+    ok = np.zeros(len(src_uv), bool)
+    h, w = dst_img.shape
+    hs, ws = src_img.shape
+    margin = half + search + 2 * lk_steps + 2
+    side = 2 * half + 1
+    npx = side * side
+    ns = 2 * search + 1
+    for i, ((su, sv), (fu, fv)) in enumerate(zip(src_uv, dst_uv, strict=True)):
+        du, dv = int(np.rint(fu)), int(np.rint(fv))
+        if not (margin <= du < w - margin and margin <= dv < h - margin
+                and margin <= su < ws - margin and margin <= sv < hs - margin):
+            continue
+        src = src_img[sv - half:sv + half + 1, su - half:su + half + 1].astype(np.float64)
+        src = (src - seq(src) / npx).ravel()
+        cost = np.empty((ns, ns))
+        for sy in range(ns):
+            for sx in range(ns):
+                r0, c0 = dv - search + sy - half, du - search + sx - half
+                x = dst_img[r0:r0 + side, c0:c0 + side].astype(np.float64).ravel()
+                s_w, s_ww = x.sum(), (x * x).sum()     # integers: exact in any order
+                cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * seq(x * src)
+        bv, bu = np.unravel_index(np.argmin(cost), cost.shape)
+        if bu in (0, ns - 1) or bv in (0, ns - 1):
+            continue
+        c, cl, cr = cost[bv, bu], cost[bv, bu - 1], cost[bv, bu + 1]
+        ct, cb = cost[bv - 1, bu], cost[bv + 1, bu]
+        den_u, den_v = cl - 2 * c + cr, ct - 2 * c + cb
+        off_u = min(max(0.5 * (cl - cr) / den_u, -0.5), 0.5) if subpixel and den_u > 1e-6 else 0
+        off_v = min(max(0.5 * (ct - cb) / den_v, -0.5), 0.5) if subpixel and den_v > 1e-6 else 0
+        pu, pv = du + (bu - search) + off_u, dv + (bv - search) + off_v
+        ok[i] = True
+        if subpixel and lk_steps > 0:
+            img = src_img.astype(np.float64)
+            rs, cs = slice(sv - half, sv + half + 1), slice(su - half, su + half + 1)
+            gu = (0.5 * (img[rs, su - half + 1:su + half + 2] - img[rs, su - half - 1:su + half])
+                  ).ravel()
+            gv = (0.5 * (img[sv - half + 1:sv + half + 2, cs] - img[sv - half - 1:sv + half, cs])
+                  ).ravel()
+            gu, gv = gu - seq(gu) / npx, gv - seq(gv) / npx
+            aa, bb, cc = seq(gu * gu), seq(gu * gv), seq(gv * gv)
+            det = aa * cc - bb * bb
+            if det > 1e-6 * max(aa * cc, 1e-12):
+                d = dst_img.astype(np.float64)
+                for _ in range(lk_steps):
+                    uu = pu + np.arange(-half, half + 1)[None, :].repeat(side, 0)
+                    vv = pv + np.arange(-half, half + 1)[:, None].repeat(side, 1)
+                    u0, v0 = np.floor(uu).astype(int), np.floor(vv).astype(int)
+                    a_u, a_v = uu - u0, vv - v0
+                    top = d[v0, u0] * (1.0 - a_u) + d[v0, u0 + 1] * a_u
+                    bot = d[v0 + 1, u0] * (1.0 - a_u) + d[v0 + 1, u0 + 1] * a_u
+                    t = (top * (1.0 - a_v) + bot * a_v).ravel()
+                    r = src - (t - seq(t) / npx)
+                    eu, ev = seq(gu * r), seq(gv * r)
+                    st_u, st_v = (cc * eu - bb * ev) / det, (aa * ev - bb * eu) / det
+                    if np.isfinite(st_u) and np.isfinite(st_v) and abs(st_u) < 1 and abs(st_v) < 1:
+                        pu += st_u
+                        pv += st_v
+        out[i] = pu, pv
+    return out, ok
+
+
+@pytest.mark.parametrize(("half", "search", "lk", "subpixel"),
+                         [(3, 3, 1, True), (3, 3, 0, True), (3, 3, 1, False), (2, 2, 2, True),
+                          (3, 4, 1, True)])
+def test_refine_matches_the_numpy_reference(half: int, search: int, lk: int,
+                                            subpixel: bool) -> None:
+    rng = np.random.default_rng([half, search, lk])
+    import cv2
+
+    src = np.clip(cv2.GaussianBlur(rng.normal(128, 60, (70, 90)), (0, 0), 1.5), 0, 255
+                  ).astype(np.uint8)
+    dst = np.roll(src, (1, 2), axis=(0, 1))
+    dst = np.clip(dst.astype(int) + rng.integers(-3, 4, dst.shape), 0, 255).astype(np.uint8)
+    flat = np.full_like(src, 90)              # flat patches: equal costs, minimum on a border
+    m = 40
+    src_uv = np.column_stack([rng.integers(0, 90, m), rng.integers(0, 70, m)]).astype(np.int64)
+    dst_uv = src_uv + np.array([2.0, 1.0]) + rng.uniform(-1.4, 1.4, (m, 2))
+    for d in (dst, flat):
+        got = kernels.refine(src, src_uv, d, dst_uv, half, search, lk, subpixel)
+        want = _ref_refine(src, src_uv, d, dst_uv, half, search, lk, subpixel)
+        assert got[1].any() or d is flat
+        np.testing.assert_array_equal(got[1], want[1])
+        np.testing.assert_array_equal(got[0], want[0])
+
+
+def _ref_match_windows(src_desc: np.ndarray, src_cls: np.ndarray, src_idx: np.ndarray,
+                       lo_u: np.ndarray, hi_u: np.ndarray, lo_v: np.ndarray, hi_v: np.ndarray,
+                       dst_uv: np.ndarray, dst_cls: np.ndarray, dst_desc: np.ndarray,
+                       cand: np.ndarray, order_key: np.ndarray) -> np.ndarray:
+    """Brute force: among the destinations of the source's class inside its window, the first
+    minimum SAD in key order (class, grid row, grid column; stable)."""
+    order = cand[np.argsort(order_key, kind="stable")]
+    out = np.full(len(src_idx), -1, np.int64)
+    for i, s in enumerate(src_idx):
+        u, v = dst_uv[order, 0], dst_uv[order, 1]
+        inside = order[(dst_cls[order] == src_cls[s]) & (u >= lo_u[i]) & (u <= hi_u[i])
+                       & (v >= lo_v[i]) & (v <= hi_v[i])]
+        if len(inside):
+            sad = np.abs(dst_desc[inside].astype(np.int64) - src_desc[s].astype(np.int64)
+                         ).sum(axis=1)
+            out[i] = inside[np.argmin(sad)]
+    return out
+
+
+def test_match_windows_matches_brute_force() -> None:
+    from mario_vo.features import Features
+    from mario_vo.matching import match_windows
+
+    rng = np.random.default_rng(7)
+
+    def feats(k: int) -> Features:
+        uv = np.column_stack([rng.integers(0, 120, k), rng.integers(0, 50, k)]).astype(np.int64)
+        # few descriptor levels: SAD ties are common, so the tie order is checked
+        desc = rng.integers(-2, 3, (k, 32)).astype(np.int16)
+        return Features(uv=uv.astype(np.float64), cls=rng.integers(0, 4, k).astype(np.int64),
+                        response=np.ones(k, np.float32), desc=desc, grid_uv=uv)
+
+    for trial in range(6):
+        src, dst = feats(300), feats(350)
+        idx = rng.permutation(300)[:200].astype(np.int64)
+        cu, cv = src.grid_uv[idx, 0], src.grid_uv[idx, 1]
+        ru = rng.integers(0, 30, len(idx))
+        rv = rng.integers(0, 6, len(idx))
+        lo_u, hi_u, lo_v, hi_v = cu - ru, cu + ru // (1 + trial % 2), cv - rv, cv + rv
+        hi_u[:5] = lo_u[:5] - 1                      # empty windows
+        cell_w, cell_h = (8, 3) if trial % 2 else (25, 8)
+        dst_idx = None if trial < 3 else np.sort(rng.permutation(350)[:200]).astype(np.int64)
+        got = match_windows(src, idx, dst, lo_u, hi_u, lo_v, hi_v, cell_w, cell_h,
+                            dst_idx=dst_idx)
+        cand = np.arange(350, dtype=np.int64) if dst_idx is None else dst_idx
+        d_uv = dst.grid_uv[cand]
+        ncols = int(d_uv[:, 0].max()) // cell_w + 2
+        nrows = int(d_uv[:, 1].max()) // cell_h + 2
+        key = (dst.cls[cand] * nrows + d_uv[:, 1] // cell_h) * ncols + d_uv[:, 0] // cell_w
+        want = _ref_match_windows(src.desc, src.cls, idx, lo_u, hi_u, lo_v, hi_v, dst.grid_uv,
+                                  dst.cls, dst.desc, cand, key)
+        assert (want >= 0).sum() > 50
+        np.testing.assert_array_equal(got, want)
