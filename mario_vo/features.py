@@ -69,16 +69,10 @@ def _nms(resp: NDArray[np.float32], n: int, tau: float
 
 def _subpixel(resp: NDArray[np.float32], rows: NDArray[np.int64], cols: NDArray[np.int64]
               ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Parabola through the response at -1, 0, +1 in each axis: sub-pixel offsets (|.| <= 0.5)."""
-    c = resp[rows, cols].astype(np.float64)
-    left, right = resp[rows, cols - 1].astype(np.float64), resp[rows, cols + 1].astype(np.float64)
-    t, b = resp[rows - 1, cols].astype(np.float64), resp[rows + 1, cols].astype(np.float64)
-    den_u = left - 2.0 * c + right
-    den_v = t - 2.0 * c + b
-    with np.errstate(divide="ignore", invalid="ignore"):
-        du = np.where(np.abs(den_u) > 1e-9, 0.5 * (left - right) / den_u, 0.0)
-        dv = np.where(np.abs(den_v) > 1e-9, 0.5 * (t - b) / den_v, 0.0)
-    return np.clip(du, -0.5, 0.5), np.clip(dv, -0.5, 0.5)
+    """Parabola through the response at -1, 0, +1 in each axis: sub-pixel offsets (|.| <= 0.5)
+    (compiled: the numpy version was a dozen small temporaries per call)."""
+    return kernels.subpixel(resp, np.ascontiguousarray(rows, np.int64),
+                            np.ascontiguousarray(cols, np.int64))
 
 
 def sobel_images(img: NDArray[np.uint8]) -> tuple[NDArray[np.int16], NDArray[np.int16]]:

@@ -398,6 +398,73 @@ def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
 
 
 @njit(cache=True, nogil=True)
+def subpixel(resp: NDArray[np.float32], rows: NDArray[np.int64], cols: NDArray[np.int64]
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Parabola vertex through the response at -1, 0, +1 in each axis (float64), 0 where the
+    curvature is below 1e-9 in magnitude, clipped to +-0.5 (features._subpixel's numpy
+    expressions, one pass instead of a dozen temporaries)."""
+    m = rows.shape[0]
+    du = np.empty(m)
+    dv = np.empty(m)
+    for i in range(m):
+        r = rows[i]
+        c = cols[i]
+        x0 = np.float64(resp[r, c])
+        left = np.float64(resp[r, c - 1])
+        right = np.float64(resp[r, c + 1])
+        top = np.float64(resp[r - 1, c])
+        bot = np.float64(resp[r + 1, c])
+        den_u = left - 2.0 * x0 + right
+        den_v = top - 2.0 * x0 + bot
+        a = 0.5 * (left - right) / den_u if abs(den_u) > 1e-9 else 0.0
+        b = 0.5 * (top - bot) / den_v if abs(den_v) > 1e-9 else 0.0
+        # np.clip: NaN stays NaN
+        du[i] = -0.5 if a < -0.5 else (0.5 if a > 0.5 else a)
+        dv[i] = -0.5 if b < -0.5 else (0.5 if b > 0.5 else b)
+    return du, dv
+
+
+@njit(cache=True, nogil=True)
+def group_consistent(key: NDArray[np.int64], fu: NDArray[np.float64], fv: NDArray[np.float64],
+                     dd: NDArray[np.float64], flow_tol: float, disp_tol: float,
+                     min_group: int) -> NDArray[np.bool_]:
+    """matching.neighbour_consistent's test: per key group the lower median of fu, fv and dd
+    (the value at (size - 1) // 2 of the sorted group, NaN last as np.lexsort puts it); an
+    element is kept when |fu - med| + |fv - med| <= flow_tol and |dd - med| <= disp_tol, or
+    when its group has fewer than min_group elements."""
+    m = key.shape[0]
+    ok = np.zeros(m, np.bool_)
+    if m == 0:
+        return ok
+    order = np.argsort(key, kind="mergesort")
+    buf = np.empty(m)
+    start = 0
+    while start < m:
+        k = key[order[start]]
+        end = start + 1
+        while end < m and key[order[end]] == k:
+            end += 1
+        size = end - start
+        mid = (size - 1) // 2
+        for j in range(size):
+            buf[j] = fu[order[start + j]]
+        mu = np.sort(buf[:size])[mid]
+        for j in range(size):
+            buf[j] = fv[order[start + j]]
+        mv = np.sort(buf[:size])[mid]
+        for j in range(size):
+            buf[j] = dd[order[start + j]]
+        md = np.sort(buf[:size])[mid]
+        small = size < min_group
+        for j in range(start, end):
+            e = order[j]
+            ok[e] = ((abs(fu[e] - mu) + abs(fv[e] - mv) <= flow_tol)
+                     and (abs(dd[e] - md) <= disp_tol)) or small
+        start = end
+    return ok
+
+
+@njit(cache=True, nogil=True)
 def _bilinear(img: NDArray[np.uint8], u: float, v: float) -> float:
     u0 = math.floor(u)
     v0 = math.floor(v)
@@ -780,6 +847,9 @@ def warm_up() -> None:
     z = np.zeros(len(rows), np.int64)
     match_windows(desc, z, idx, uv[:, 0] - 2, uv[:, 0] + 2, uv[:, 1] - 2, uv[:, 1] + 2,
                   np.sort(z), idx, uv, desc, 2, 2, 8, 8)
+    subpixel(resp, rows, cols)
+    fl = np.linspace(-1.0, 1.0, len(rows))
+    group_consistent(rows // 8, fl, fl, fl, 1.0, 1.0, 3)
     pts = np.array([[20, 20]], np.int64)
     refine(img, pts, img, pts.astype(np.float64), 3, 3, 1, True)
     X = np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 6.0], [0.0, 1.0, 7.0]])

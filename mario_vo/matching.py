@@ -212,12 +212,9 @@ def neighbour_consistent(uv_prev: NDArray[np.float64], uv_cur: NDArray[np.float6
     key = ((uv_prev[:, 1] // cell_px).astype(np.int64) * 100_000
            + (uv_prev[:, 0] // cell_px).astype(np.int64))
     flow = uv_cur - uv_prev
-    dd = disp_cur - disp_prev
-    mu = _group_median(key, flow[:, 0])
-    mv = _group_median(key, flow[:, 1])
-    md = _group_median(key, dd)
-    _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
-    small = counts[inverse] < min_group
-    ok = (np.abs(flow[:, 0] - mu) + np.abs(flow[:, 1] - mv) <= flow_tol) & \
-        (np.abs(dd - md) <= disp_tol)
-    return ok | small
+    dd = np.ascontiguousarray(disp_cur - disp_prev, np.float64)
+    # the group medians (as _group_median) and the test, compiled: three lexsorts and a
+    # np.unique per frame were most of this stage
+    return kernels.group_consistent(key, np.ascontiguousarray(flow[:, 0]),
+                                    np.ascontiguousarray(flow[:, 1]), dd, float(flow_tol),
+                                    float(disp_tol), int(min_group))

@@ -216,3 +216,46 @@ def test_match_windows_matches_brute_force() -> None:
                                   dst.cls, dst.desc, cand, key)
         assert (want >= 0).sum() > 50
         np.testing.assert_array_equal(got, want)
+
+
+def test_subpixel_matches_the_numpy_expressions() -> None:
+    rng = np.random.default_rng(3)
+    resp = np.round(rng.normal(0, 40, (50, 60))).astype(np.float32)
+    resp[10:20, 10:20] = 7.0                   # flat: zero curvature
+    resp[30, 5:55] = np.linspace(-80, 80, 50)  # straight ridge: vertex off the clip range
+    rows = rng.integers(1, 49, 500).astype(np.int64)
+    cols = rng.integers(1, 59, 500).astype(np.int64)
+    rows[:50], cols[:50] = rng.integers(10, 20, 50), rng.integers(10, 20, 50)
+    rows[50:100], cols[50:100] = 30, rng.integers(6, 54, 50)
+    c = resp[rows, cols].astype(np.float64)
+    left, right = resp[rows, cols - 1].astype(np.float64), resp[rows, cols + 1].astype(np.float64)
+    t, b = resp[rows - 1, cols].astype(np.float64), resp[rows + 1, cols].astype(np.float64)
+    den_u, den_v = left - 2.0 * c + right, t - 2.0 * c + b
+    with np.errstate(divide="ignore", invalid="ignore"):
+        du = np.clip(np.where(np.abs(den_u) > 1e-9, 0.5 * (left - right) / den_u, 0.0), -.5, .5)
+        dv = np.clip(np.where(np.abs(den_v) > 1e-9, 0.5 * (t - b) / den_v, 0.0), -.5, .5)
+    got_u, got_v = kernels.subpixel(resp, rows, cols)
+    np.testing.assert_array_equal(got_u, du)
+    np.testing.assert_array_equal(got_v, dv)
+
+
+def test_group_consistent_matches_the_numpy_group_medians() -> None:
+    from mario_vo.matching import _group_median
+
+    rng = np.random.default_rng(11)
+    for m in (0, 1, 5, 400):
+        key = rng.integers(0, max(1, m // 6), m).astype(np.int64) * 100_003
+        # coarse values: ties (and -0.0 / 0.0) inside groups
+        fu = np.round(rng.normal(0, 2, m) * 2) / 2
+        fv = np.round(rng.normal(0, 2, m) * 2) / 2
+        dd = np.round(rng.normal(0, 1, m) * 4) / 4
+        fu[fu == 0] *= -1.0 if m % 2 else 1.0
+        for tol_f, tol_d, min_group in ((1.0, 0.5, 3), (0.0, 0.0, 1), (3.0, 2.0, 8)):
+            want = np.zeros(0, bool)
+            if m:
+                mu, mv, md = (_group_median(key, x) for x in (fu, fv, dd))
+                _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
+                want = ((np.abs(fu - mu) + np.abs(fv - mv) <= tol_f) & (np.abs(dd - md) <= tol_d)
+                        ) | (counts[inverse] < min_group)
+            got = kernels.group_consistent(key, fu, fv, dd, tol_f, tol_d, min_group)
+            np.testing.assert_array_equal(got, want)
