@@ -13,10 +13,26 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 _MIN_Z_M = 1e-3
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+    """a * b + c rounded once (llvm.fma): the BLAS dgemm microkernel's step, so the 3x3
+    products of the Gauss-Newton update keep the results they had through np.dot."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(fn, args)
+
+    return sig, codegen
 
 
 @njit(cache=True, nogil=True)
@@ -655,7 +671,23 @@ def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArr
 
 
 @njit(cache=True, nogil=True)
-def _so3_exp(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
+def _left_rotate(wx: float, wy: float, wz: float, R: NDArray[np.float64]
+                 ) -> NDArray[np.float64]:
+    """exp([w]x) @ R without temporaries or BLAS calls. The matrix products are the fused
+    multiply-add chains (k in order) that OpenBLAS's dgemm computes for them here: bit-equal
+    to the np.dot version on x86-64 with FMA, checked in test_kernels.py."""
+    E = _so3_exp_scalar(wx, wy, wz)
+    out = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            out[i, j] = _fma(E[i, 2], R[2, j], _fma(E[i, 1], R[1, j], E[i, 0] * R[0, j]))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _so3_exp_scalar(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
+    """exp of the rotation vector w: I + a K + b (K K), K = [w]x (Rodrigues; the element-wise
+    sums in numpy's order)."""
     th = math.sqrt(wx * wx + wy * wy + wz * wz)
     if th < 1e-8:
         a = 1.0
@@ -663,8 +695,22 @@ def _so3_exp(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
     else:
         a = math.sin(th) / th
         b = (1.0 - math.cos(th)) / (th * th)
-    K = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
-    return np.eye(3) + a * K + b * (K @ K)
+    K = np.empty((3, 3))
+    K[0, 0] = 0.0
+    K[0, 1] = -wz
+    K[0, 2] = wy
+    K[1, 0] = wz
+    K[1, 1] = 0.0
+    K[1, 2] = -wx
+    K[2, 0] = -wy
+    K[2, 1] = wx
+    K[2, 2] = 0.0
+    E = np.empty((3, 3))
+    for i in range(3):
+        for j in range(3):
+            kk = _fma(K[i, 2], K[2, j], _fma(K[i, 1], K[1, j], K[i, 0] * K[0, j]))
+            E[i, j] = ((1.0 if i == j else 0.0) + a * K[i, j]) + b * kk
+    return E
 
 
 @njit(cache=True, nogil=True)
@@ -772,7 +818,7 @@ def gauss_newton_one(f: float, cu: float, cv: float, base: float, X: NDArray[np.
             if not math.isfinite(step[a]):
                 step[a] = 0.0
             big = max(big, abs(step[a]))
-        R = _so3_exp(step[0], step[1], step[2]) @ R
+        R = _left_rotate(step[0], step[1], step[2], R)
         t[0] += step[3]
         t[1] += step[4]
         t[2] += step[5]

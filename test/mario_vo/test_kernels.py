@@ -3,6 +3,8 @@ change a single output (values, dtype and order)."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -259,3 +261,19 @@ def test_group_consistent_matches_the_numpy_group_medians() -> None:
                         ) | (counts[inverse] < min_group)
             got = kernels.group_consistent(key, fu, fv, dd, tol_f, tol_d, min_group)
             np.testing.assert_array_equal(got, want)
+
+
+def test_left_rotate_matches_numpy_so3_exp_times_r() -> None:
+    """The Gauss-Newton update R <- exp([w]x) R, as the kernel had it through np.dot (BLAS):
+    eye + a K + b (K @ K), then @ R; bit-equal, small and large angles."""
+    rng = np.random.default_rng(5)
+    for scale in (1e-10, 1e-4, 0.05, 1.0, 3.0):
+        for _ in range(200):
+            w = rng.normal(0, scale, 3)
+            R = np.linalg.qr(rng.normal(size=(3, 3)))[0] * rng.uniform(0.5, 2.0)
+            th = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+            a, b = (1.0, 0.5) if th < 1e-8 else (math.sin(th) / th,
+                                                 (1.0 - math.cos(th)) / (th * th))
+            K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+            want = (np.eye(3) + a * K + b * (K @ K)) @ R
+            np.testing.assert_array_equal(kernels._left_rotate(w[0], w[1], w[2], R), want)
