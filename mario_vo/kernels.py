@@ -441,18 +441,40 @@ def subpixel(resp: NDArray[np.float32], rows: NDArray[np.int64], cols: NDArray[n
 
 
 @njit(cache=True, nogil=True)
-def group_consistent(key: NDArray[np.int64], fu: NDArray[np.float64], fv: NDArray[np.float64],
-                     dd: NDArray[np.float64], flow_tol: float, disp_tol: float,
-                     min_group: int) -> NDArray[np.bool_]:
+def _lower_median(values: NDArray[np.float64], order: NDArray[np.int64], start: int, size: int,
+                  buf: NDArray[np.float64]) -> float:
+    """values[order[start + j]], j < size, sorted (NaN last, as np.sort / np.lexsort), at
+    (size - 1) // 2; insertion sort for the usual small group."""
+    for j in range(size):
+        buf[j] = values[order[start + j]]
+    if size > 24:
+        part = buf[:size]
+        part.sort()
+        return part[(size - 1) // 2]
+    for j in range(1, size):
+        x = buf[j]
+        i = j - 1
+        # move x before every element it sorts before (x < y, or y NaN and x not)
+        while i >= 0 and (x < buf[i] or (buf[i] != buf[i] and x == x)):
+            buf[i + 1] = buf[i]
+            i -= 1
+        buf[i + 1] = x
+    return buf[(size - 1) // 2]
+
+
+@njit(cache=True, nogil=True)
+def group_consistent(key: NDArray[np.int64], order: NDArray[np.int64],
+                     fu: NDArray[np.float64], fv: NDArray[np.float64], dd: NDArray[np.float64],
+                     flow_tol: float, disp_tol: float, min_group: int) -> NDArray[np.bool_]:
     """matching.neighbour_consistent's test: per key group the lower median of fu, fv and dd
     (the value at (size - 1) // 2 of the sorted group, NaN last as np.lexsort puts it); an
     element is kept when |fu - med| + |fv - med| <= flow_tol and |dd - med| <= disp_tol, or
-    when its group has fewer than min_group elements."""
+    when its group has fewer than min_group elements. order: key's argsort (numpy's is faster
+    than numba's)."""
     m = key.shape[0]
     ok = np.zeros(m, np.bool_)
     if m == 0:
         return ok
-    order = np.argsort(key, kind="mergesort")
     buf = np.empty(m)
     start = 0
     while start < m:
@@ -461,16 +483,9 @@ def group_consistent(key: NDArray[np.int64], fu: NDArray[np.float64], fv: NDArra
         while end < m and key[order[end]] == k:
             end += 1
         size = end - start
-        mid = (size - 1) // 2
-        for j in range(size):
-            buf[j] = fu[order[start + j]]
-        mu = np.sort(buf[:size])[mid]
-        for j in range(size):
-            buf[j] = fv[order[start + j]]
-        mv = np.sort(buf[:size])[mid]
-        for j in range(size):
-            buf[j] = dd[order[start + j]]
-        md = np.sort(buf[:size])[mid]
+        mu = _lower_median(fu, order, start, size, buf)
+        mv = _lower_median(fv, order, start, size, buf)
+        md = _lower_median(dd, order, start, size, buf)
         small = size < min_group
         for j in range(start, end):
             e = order[j]
@@ -671,23 +686,35 @@ def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArr
 
 
 @njit(cache=True, nogil=True)
+def _rotate_into(wx: float, wy: float, wz: float, R: NDArray[np.float64],
+                 K: NDArray[np.float64], E: NDArray[np.float64]) -> None:
+    """R <- exp([w]x) @ R in place (K, E: 3x3 scratch), without temporaries or BLAS calls.
+    The matrix products are the fused multiply-add chains (k in order) that OpenBLAS's dgemm
+    computes for them here: bit-equal to the np.dot version on x86-64 with FMA, checked in
+    test_kernels.py."""
+    _so3_exp_into(wx, wy, wz, K, E)
+    for j in range(3):
+        r0 = R[0, j]
+        r1 = R[1, j]
+        r2 = R[2, j]
+        for i in range(3):
+            R[i, j] = _fma(E[i, 2], r2, _fma(E[i, 1], r1, E[i, 0] * r0))
+
+
+@njit(cache=True, nogil=True)
 def _left_rotate(wx: float, wy: float, wz: float, R: NDArray[np.float64]
                  ) -> NDArray[np.float64]:
-    """exp([w]x) @ R without temporaries or BLAS calls. The matrix products are the fused
-    multiply-add chains (k in order) that OpenBLAS's dgemm computes for them here: bit-equal
-    to the np.dot version on x86-64 with FMA, checked in test_kernels.py."""
-    E = _so3_exp_scalar(wx, wy, wz)
-    out = np.empty((3, 3))
-    for i in range(3):
-        for j in range(3):
-            out[i, j] = _fma(E[i, 2], R[2, j], _fma(E[i, 1], R[1, j], E[i, 0] * R[0, j]))
+    """exp([w]x) @ R as a new array (:func:`_rotate_into`)."""
+    out = R.copy()
+    _rotate_into(wx, wy, wz, out, np.empty((3, 3)), np.empty((3, 3)))
     return out
 
 
 @njit(cache=True, nogil=True)
-def _so3_exp_scalar(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
-    """exp of the rotation vector w: I + a K + b (K K), K = [w]x (Rodrigues; the element-wise
-    sums in numpy's order)."""
+def _so3_exp_into(wx: float, wy: float, wz: float, K: NDArray[np.float64],
+                  E: NDArray[np.float64]) -> None:
+    """E <- exp of the rotation vector w: I + a K + b (K K), K = [w]x (Rodrigues; the
+    element-wise sums in numpy's order; K is scratch)."""
     th = math.sqrt(wx * wx + wy * wy + wz * wz)
     if th < 1e-8:
         a = 1.0
@@ -695,7 +722,6 @@ def _so3_exp_scalar(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
     else:
         a = math.sin(th) / th
         b = (1.0 - math.cos(th)) / (th * th)
-    K = np.empty((3, 3))
     K[0, 0] = 0.0
     K[0, 1] = -wz
     K[0, 2] = wy
@@ -705,19 +731,16 @@ def _so3_exp_scalar(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
     K[2, 0] = -wy
     K[2, 1] = wx
     K[2, 2] = 0.0
-    E = np.empty((3, 3))
     for i in range(3):
         for j in range(3):
             kk = _fma(K[i, 2], K[2, j], _fma(K[i, 1], K[1, j], K[i, 0] * K[0, j]))
             E[i, j] = ((1.0 if i == j else 0.0) + a * K[i, j]) + b * kk
-    return E
 
 
 @njit(cache=True, nogil=True)
-def _solve6(A: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
-    """Gaussian elimination with partial pivoting on a 6x6 system (copies)."""
-    M = A.copy()
-    x = y.copy()
+def _solve6(M: NDArray[np.float64], x: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
+    """Gaussian elimination with partial pivoting on a 6x6 system, in place: M is destroyed,
+    x becomes the solution (returned too)."""
     n = 6
     for k in range(n):
         p = k
@@ -762,9 +785,16 @@ def gauss_newton_one(f: float, cu: float, cv: float, base: float, X: NDArray[np.
         wmax2 = max(wmax2, w[i] * w[i])
     damp = 1e-9 * (1.0 + wmax2)
     J = np.empty((4, 6))
+    # work arrays reused across iterations (the solve consumes them in place)
+    JtJ = np.empty((6, 6))
+    Jtr = np.empty(6)
+    K = np.empty((3, 3))
+    E = np.empty((3, 3))
     for _ in range(iters):
-        JtJ = np.zeros((6, 6))
-        Jtr = np.zeros(6)
+        for a in range(6):
+            Jtr[a] = 0.0
+            for b in range(6):
+                JtJ[a, b] = 0.0
         for i in range(n):
             qx = R[0, 0] * X[i, 0] + R[0, 1] * X[i, 1] + R[0, 2] * X[i, 2]
             qy = R[1, 0] * X[i, 0] + R[1, 1] * X[i, 1] + R[1, 2] * X[i, 2]
@@ -818,7 +848,7 @@ def gauss_newton_one(f: float, cu: float, cv: float, base: float, X: NDArray[np.
             if not math.isfinite(step[a]):
                 step[a] = 0.0
             big = max(big, abs(step[a]))
-        R = _left_rotate(step[0], step[1], step[2], R)
+        _rotate_into(step[0], step[1], step[2], R, K, E)
         t[0] += step[3]
         t[1] += step[4]
         t[2] += step[5]
@@ -895,7 +925,8 @@ def warm_up() -> None:
                   np.sort(z), idx, uv, desc, 2, 2, 8, 8)
     subpixel(resp, rows, cols)
     fl = np.linspace(-1.0, 1.0, len(rows))
-    group_consistent(rows // 8, fl, fl, fl, 1.0, 1.0, 3)
+    gk = rows // 8
+    group_consistent(gk, np.argsort(gk), fl, fl, fl, 1.0, 1.0, 3)
     pts = np.array([[20, 20]], np.int64)
     refine(img, pts, img, pts.astype(np.float64), 3, 3, 1, True)
     X = np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 6.0], [0.0, 1.0, 7.0]])

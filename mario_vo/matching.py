@@ -215,6 +215,7 @@ def neighbour_consistent(uv_prev: NDArray[np.float64], uv_cur: NDArray[np.float6
     dd = np.ascontiguousarray(disp_cur - disp_prev, np.float64)
     # the group medians (as _group_median) and the test, compiled: three lexsorts and a
     # np.unique per frame were most of this stage
-    return kernels.group_consistent(key, np.ascontiguousarray(flow[:, 0]),
+    return kernels.group_consistent(key, np.argsort(key, kind="stable"),
+                                    np.ascontiguousarray(flow[:, 0]),
                                     np.ascontiguousarray(flow[:, 1]), dd, float(flow_tol),
                                     float(disp_tol), int(min_group))

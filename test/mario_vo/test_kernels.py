@@ -245,13 +245,15 @@ def test_group_consistent_matches_the_numpy_group_medians() -> None:
     from mario_vo.matching import _group_median
 
     rng = np.random.default_rng(11)
-    for m in (0, 1, 5, 400):
-        key = rng.integers(0, max(1, m // 6), m).astype(np.int64) * 100_003
+    for m, per in ((0, 1), (1, 1), (5, 2), (400, 6), (400, 60)):
+        key = rng.integers(0, max(1, m // per), m).astype(np.int64) * 100_003
         # coarse values: ties (and -0.0 / 0.0) inside groups
         fu = np.round(rng.normal(0, 2, m) * 2) / 2
         fv = np.round(rng.normal(0, 2, m) * 2) / 2
         dd = np.round(rng.normal(0, 1, m) * 4) / 4
         fu[fu == 0] *= -1.0 if m % 2 else 1.0
+        if per == 60:
+            fv[rng.random(m) < 0.1] = np.nan      # NaN sorts last, as in np.lexsort
         for tol_f, tol_d, min_group in ((1.0, 0.5, 3), (0.0, 0.0, 1), (3.0, 2.0, 8)):
             want = np.zeros(0, bool)
             if m:
@@ -259,7 +261,8 @@ def test_group_consistent_matches_the_numpy_group_medians() -> None:
                 _, inverse, counts = np.unique(key, return_inverse=True, return_counts=True)
                 want = ((np.abs(fu - mu) + np.abs(fv - mv) <= tol_f) & (np.abs(dd - md) <= tol_d)
                         ) | (counts[inverse] < min_group)
-            got = kernels.group_consistent(key, fu, fv, dd, tol_f, tol_d, min_group)
+            got = kernels.group_consistent(key, np.argsort(key, kind="stable"), fu, fv, dd,
+                                           tol_f, tol_d, min_group)
             np.testing.assert_array_equal(got, want)
 
 
