@@ -13,10 +13,26 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from llvmlite import ir
+from numba import njit, types
+from numba.extending import intrinsic
 from numpy.typing import NDArray
 
 _MIN_Z_M = 1e-3
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):  # type: ignore[no-untyped-def]
+    """a * b + c rounded once (llvm.fma): the BLAS dgemm microkernel's step, so the 3x3
+    products of the Gauss-Newton update keep the results they had through np.dot."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        d = ir.DoubleType()
+        fn = builder.module.declare_intrinsic("llvm.fma", [d], ir.FunctionType(d, [d, d, d]))
+        return builder.call(fn, args)
+
+    return sig, codegen
 
 
 @njit(cache=True, nogil=True)
@@ -30,15 +46,218 @@ def _is_extremum(resp: NDArray[np.float32], r: int, c: int, n: int, sign: float)
 
 
 @njit(cache=True, nogil=True)
+def _max2(a: NDArray[np.float32], b: NDArray[np.float32], out: NDArray[np.float32],
+          m: int) -> None:
+    """out[c] = max(a[c], b[c]) for c < m, NaN ignored (NaN only where both are). out must not
+    overlap a or b: then LLVM vectorises it (it did not vectorise the in-place form)."""
+    for c in range(m):
+        x = a[c]
+        y = b[c]
+        out[c] = y if (y > x or x != x) else x
+
+
+@njit(cache=True, nogil=True)
+def _min2(a: NDArray[np.float32], b: NDArray[np.float32], out: NDArray[np.float32],
+          m: int) -> None:
+    """out[c] = min(a[c], b[c]) for c < m, NaN ignored (as _max2)."""
+    for c in range(m):
+        x = a[c]
+        y = b[c]
+        out[c] = y if (y < x or x != x) else x
+
+
+@njit(cache=True, nogil=True)
+def _column_extrema(resp: NDArray[np.float32], r: int, n: int, omax: NDArray[np.float32],
+                    omin: NDArray[np.float32], sa: NDArray[np.float32],
+                    sb: NDArray[np.float32]) -> None:
+    """omax / omin[c]: max / min of resp[r - n .. r + n, c] (NaN ignored), chained one row at
+    a time through the scratch rows sa / sb (n >= 1)."""
+    w = resp.shape[1]
+    src = resp[r - n]
+    last = 2 * n
+    for k in range(1, last + 1):
+        nxt = resp[r - n + k]
+        if k == last:
+            _max2(src if k == 1 else (sa if k % 2 == 0 else sb), nxt, omax, w)
+        elif k % 2 == 1:
+            _max2(src if k == 1 else sb, nxt, sa, w)
+        else:
+            _max2(sa, nxt, sb, w)
+    for k in range(1, last + 1):
+        nxt = resp[r - n + k]
+        if k == last:
+            _min2(src if k == 1 else (sa if k % 2 == 0 else sb), nxt, omin, w)
+        elif k % 2 == 1:
+            _min2(src if k == 1 else sb, nxt, sa, w)
+        else:
+            _min2(sa, nxt, sb, w)
+
+
+@njit(cache=True, nogil=True)
+def _row_run_extrema(vmax: NDArray[np.float32], vmin: NDArray[np.float32], n: int,
+                     omax: NDArray[np.float32], omin: NDArray[np.float32],
+                     pa: NDArray[np.float32], pb: NDArray[np.float32],
+                     qa: NDArray[np.float32], qb: NDArray[np.float32]) -> None:
+    """omax[c] / omin[c] = max of vmax / min of vmin over [c, c + 2n], c < w - 2n, by doubling
+    spans (scratch p / q alternate), then two overlapping spans cover the run."""
+    w = vmax.shape[0]
+    size = 2 * n + 1
+    big = 1
+    while 2 * big <= size:
+        big *= 2
+    m = w - 2 * n
+    span = 1
+    stage = 0  # 0: in v, 1: in p, 2: in q
+    while span < big:
+        valid = w + 1 - 2 * span
+        if stage == 0:
+            _max2(vmax, vmax[span:], pa, valid)
+            _min2(vmin, vmin[span:], pb, valid)
+            stage = 1
+        elif stage == 1:
+            _max2(pa, pa[span:], qa, valid)
+            _min2(pb, pb[span:], qb, valid)
+            stage = 2
+        else:
+            _max2(qa, qa[span:], pa, valid)
+            _min2(qb, qb[span:], pb, valid)
+            stage = 1
+        span *= 2
+    rest = size - big
+    if stage == 0:
+        _max2(vmax, vmax[rest:], omax, m)
+        _min2(vmin, vmin[rest:], omin, m)
+    elif stage == 1:
+        _max2(pa, pa[rest:], omax, m)
+        _min2(pb, pb[rest:], omin, m)
+    else:
+        _max2(qa, qa[rest:], omax, m)
+        _min2(qb, qb[rest:], omin, m)
+
+
+@njit(cache=True, nogil=True)
 def nms(resp: NDArray[np.float32], n: int, tau: float, border: int
         ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
     """Local maxima (> tau, >= every neighbour) and minima (< -tau, <= every neighbour) in a
-    (2n+1)^2 window, border px kept free: rows, cols, is_max (minima first, row-major).
+    (2n+1)^2 window, border px kept free: rows, cols, is_max (minima first; each in libviso2's
+    (n+1)^2 block order: blocks row-major, pixels row-major within a block).
 
-    libviso2's block scheme: only the extremum of each (n+1)^2 block can be one of its window
-    (the block lies inside the window), so each block's max and min are checked, not every
-    pixel.
+    A pixel is a maximum of its window iff it is >= the window's max, here from a separable
+    max filter over the block row's rows (columns, then runs along the row: whole-row
+    element-wise selects that vectorise) instead of a branchy per-candidate window scan; so
+    every tied pixel of a plateau that is an extremum of its window is kept, as the dilate
+    test did (detection stays shift-equivariant). The set and the order are those of the
+    block scheme (:func:`_nms_blocks`), which still runs where the window could leave the
+    image (n > border) or n < 1.
     """
+    h, w = resp.shape
+    if n > border or n < 1:
+        return _nms_blocks(resp, n, tau, border)
+    step = n + 1
+    r_lo = border
+    r_hi = h - border
+    c_hi = w - border
+    if r_hi <= r_lo or c_hi <= border:
+        return np.empty(0, np.int64), np.empty(0, np.int64), np.zeros(0, np.bool_)
+    cap = h * w
+    pmin = np.empty(cap, np.int64)
+    pmax = np.empty(cap, np.int64)
+    vmax = np.empty(w, np.float32)
+    vmin = np.empty(w, np.float32)
+    sa = np.empty(w, np.float32)
+    sb = np.empty(w, np.float32)
+    qa = np.empty(w, np.float32)
+    qb = np.empty(w, np.float32)
+    # window max / min of the block row's rows, column c at [i, c - n]
+    wmax = np.empty((step, w), np.float32)
+    wmin = np.empty((step, w), np.float32)
+    # per column of the block row: how many of its pixels pass, and the sum of their rows
+    # (the row itself when one does); branch-free, so a block's usual single extremum is found
+    # without scanning it
+    nx = np.zeros(w, np.int64)
+    nn = np.zeros(w, np.int64)
+    rx = np.zeros(w, np.int64)
+    rn = np.zeros(w, np.int64)
+    nmin = 0
+    nmax = 0
+    for r0 in range(r_lo, r_hi, step):
+        r_end = min(r0 + step, r_hi)
+        for c in range(w):
+            nx[c] = 0
+            nn[c] = 0
+            rx[c] = 0
+            rn[c] = 0
+        for r in range(r0, r_end):
+            i = r - r0
+            _column_extrema(resp, r, n, vmax, vmin, sa, sb)
+            _row_run_extrema(vmax, vmin, n, wmax[i], wmin[i], sa, sb, qa, qb)
+            row = resp[r, n:]
+            ox = wmax[i]
+            on = wmin[i]
+            fx = nx[n:]
+            fn = nn[n:]
+            gx = rx[n:]
+            gn = rn[n:]
+            for c in range(w - 2 * n):
+                x = row[c]
+                okx = (x > tau) & (x >= ox[c])
+                okn = (x < -tau) & (x <= on[c])
+                fx[c] += okx
+                fn[c] += okn
+                gx[c] += okx * i
+                gn[c] += okn * i
+        for c0 in range(border, c_hi, step):
+            c_end = min(c0 + step, c_hi)
+            tx = 0
+            tn = 0
+            cx = 0
+            cn = 0
+            for c in range(c0, c_end):
+                tx += nx[c]
+                tn += nn[c]
+                cx += (nx[c] > 0) * c
+                cn += (nn[c] > 0) * c
+            if tx == 1:
+                pmax[nmax] = (r0 + rx[cx]) * w + cx
+                nmax += 1
+            elif tx > 1:
+                # a plateau: every passing pixel, row-major
+                for r in range(r0, r_end):
+                    for c in range(c0, c_end):
+                        x = resp[r, c]
+                        if x > tau and x >= wmax[r - r0, c - n]:
+                            pmax[nmax] = r * w + c
+                            nmax += 1
+            if tn == 1:
+                pmin[nmin] = (r0 + rn[cn]) * w + cn
+                nmin += 1
+            elif tn > 1:
+                for r in range(r0, r_end):
+                    for c in range(c0, c_end):
+                        x = resp[r, c]
+                        if x < -tau and x <= wmin[r - r0, c - n]:
+                            pmin[nmin] = r * w + c
+                            nmin += 1
+    rows = np.empty(nmin + nmax, np.int64)
+    cols = np.empty(nmin + nmax, np.int64)
+    flag = np.zeros(nmin + nmax, np.bool_)
+    for k in range(nmin):
+        rows[k] = pmin[k] // w
+        cols[k] = pmin[k] - rows[k] * w
+    for k in range(nmax):
+        rows[nmin + k] = pmax[k] // w
+        cols[nmin + k] = pmax[k] - rows[nmin + k] * w
+    flag[nmin:] = True
+    return rows, cols, flag
+
+
+@njit(cache=True, nogil=True)
+def _nms_blocks(resp: NDArray[np.float32], n: int, tau: float, border: int
+        ) -> tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.bool_]]:
+    """:func:`nms` pixel by pixel, libviso2's block scheme: only the extremum of each (n+1)^2
+    block can be one of its window (the block lies inside the window), so each block's max and
+    min (and their ties) are checked against their window. Used where the window can leave the
+    image (n > border)."""
     h, w = resp.shape
     step = n + 1
     cap = h * w
@@ -140,6 +359,24 @@ def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
     n = src_idx.shape[0]
     nd = src_desc.shape[1]
     out = np.full(n, -1, np.int64)
+    nk = keys.shape[0]
+    if nk == 0:
+        return out
+    # start[k]: first position whose key is >= k (searchsorted, left), for every key value up
+    # to the largest, built in one pass instead of two binary searches per grid row and source
+    top = keys[nk - 1] + 1
+    start = np.empty(top + 1, np.int64)
+    q = 0
+    for k in range(top + 1):
+        while q < nk and keys[q] < k:
+            q += 1
+        start[k] = q
+    # destination positions in key order: the candidate scan reads them contiguously
+    su = np.empty(nk, np.int64)
+    sv = np.empty(nk, np.int64)
+    for q in range(nk):
+        su[q] = dst_uv[sorted_dst[q], 0]
+        sv[q] = dst_uv[sorted_dst[q], 1]
     for i in range(n):
         if hi_v[i] < 0 or hi_u[i] < 0 or lo_u[i] > hi_u[i] or lo_v[i] > hi_v[i]:
             continue
@@ -148,18 +385,24 @@ def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
         c0 = min(max(lo_u[i] // cell_w, 0), ncols - 1)
         c1 = min(max(hi_u[i] // cell_w, 0), ncols - 1)
         s = src_idx[i]
+        lu = lo_u[i]
+        hu = hi_u[i]
+        lv = lo_v[i]
+        hv = hi_v[i]
         best = 1 << 40
         bj = -1
         for row in range(r0, r1 + 1):
             base = (src_cls[s] * nrows + row) * ncols
-            a = np.searchsorted(keys, base + c0)
-            b = np.searchsorted(keys, base + c1, side="right")
+            ka = base + c0
+            kb = base + c1 + 1
+            a = nk if ka > top else start[ka]
+            b = nk if kb > top else start[kb]
             for p in range(a, b):
-                j = sorted_dst[p]
-                u = dst_uv[j, 0]
-                v = dst_uv[j, 1]
-                if u < lo_u[i] or u > hi_u[i] or v < lo_v[i] or v > hi_v[i]:
+                u = su[p]
+                v = sv[p]
+                if u < lu or u > hu or v < lv or v > hv:
                     continue
+                j = sorted_dst[p]
                 sad = 0
                 for k in range(nd):
                     sad += abs(np.int64(src_desc[s, k]) - np.int64(dst_desc[j, k]))
@@ -168,6 +411,88 @@ def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
                     bj = j
         out[i] = bj
     return out
+
+
+@njit(cache=True, nogil=True)
+def subpixel(resp: NDArray[np.float32], rows: NDArray[np.int64], cols: NDArray[np.int64]
+             ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Parabola vertex through the response at -1, 0, +1 in each axis (float64), 0 where the
+    curvature is below 1e-9 in magnitude, clipped to +-0.5 (features._subpixel's numpy
+    expressions, one pass instead of a dozen temporaries)."""
+    m = rows.shape[0]
+    du = np.empty(m)
+    dv = np.empty(m)
+    for i in range(m):
+        r = rows[i]
+        c = cols[i]
+        x0 = np.float64(resp[r, c])
+        left = np.float64(resp[r, c - 1])
+        right = np.float64(resp[r, c + 1])
+        top = np.float64(resp[r - 1, c])
+        bot = np.float64(resp[r + 1, c])
+        den_u = left - 2.0 * x0 + right
+        den_v = top - 2.0 * x0 + bot
+        a = 0.5 * (left - right) / den_u if abs(den_u) > 1e-9 else 0.0
+        b = 0.5 * (top - bot) / den_v if abs(den_v) > 1e-9 else 0.0
+        # np.clip: NaN stays NaN
+        du[i] = -0.5 if a < -0.5 else (0.5 if a > 0.5 else a)
+        dv[i] = -0.5 if b < -0.5 else (0.5 if b > 0.5 else b)
+    return du, dv
+
+
+@njit(cache=True, nogil=True)
+def _lower_median(values: NDArray[np.float64], order: NDArray[np.int64], start: int, size: int,
+                  buf: NDArray[np.float64]) -> float:
+    """values[order[start + j]], j < size, sorted (NaN last, as np.sort / np.lexsort), at
+    (size - 1) // 2; insertion sort for the usual small group."""
+    for j in range(size):
+        buf[j] = values[order[start + j]]
+    if size > 24:
+        part = buf[:size]
+        part.sort()
+        return part[(size - 1) // 2]
+    for j in range(1, size):
+        x = buf[j]
+        i = j - 1
+        # move x before every element it sorts before (x < y, or y NaN and x not)
+        while i >= 0 and (x < buf[i] or (buf[i] != buf[i] and x == x)):
+            buf[i + 1] = buf[i]
+            i -= 1
+        buf[i + 1] = x
+    return buf[(size - 1) // 2]
+
+
+@njit(cache=True, nogil=True)
+def group_consistent(key: NDArray[np.int64], order: NDArray[np.int64],
+                     fu: NDArray[np.float64], fv: NDArray[np.float64], dd: NDArray[np.float64],
+                     flow_tol: float, disp_tol: float, min_group: int) -> NDArray[np.bool_]:
+    """matching.neighbour_consistent's test: per key group the lower median of fu, fv and dd
+    (the value at (size - 1) // 2 of the sorted group, NaN last as np.lexsort puts it); an
+    element is kept when |fu - med| + |fv - med| <= flow_tol and |dd - med| <= disp_tol, or
+    when its group has fewer than min_group elements. order: key's argsort (numpy's is faster
+    than numba's)."""
+    m = key.shape[0]
+    ok = np.zeros(m, np.bool_)
+    if m == 0:
+        return ok
+    buf = np.empty(m)
+    start = 0
+    while start < m:
+        k = key[order[start]]
+        end = start + 1
+        while end < m and key[order[end]] == k:
+            end += 1
+        size = end - start
+        mu = _lower_median(fu, order, start, size, buf)
+        mv = _lower_median(fv, order, start, size, buf)
+        md = _lower_median(dd, order, start, size, buf)
+        small = size < min_group
+        for j in range(start, end):
+            e = order[j]
+            ok[e] = ((abs(fu[e] - mu) + abs(fv[e] - mv) <= flow_tol)
+                     and (abs(dd[e] - md) <= disp_tol)) or small
+        start = end
+    return ok
 
 
 @njit(cache=True, nogil=True)
@@ -198,6 +523,12 @@ def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArr
     ns = 2 * search + 1
     src = np.empty(npx)
     cost = np.empty((ns, ns))
+    # the destination's search region as floats, and its per-shift window sums
+    span = side + ns - 1
+    reg = np.empty((span, span))
+    row_w = np.empty((span, ns))
+    row_ww = np.empty((span, ns))
+    acc = np.empty(ns)
     gu = np.empty(npx)
     gv = np.empty(npx)
     for i in range(m):
@@ -217,20 +548,63 @@ def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArr
         mean /= npx
         for k in range(npx):
             src[k] -= mean
+        r0 = dv_i - search - half
+        c0 = du_i - search - half
+        for a in range(span):
+            for b in range(span):
+                reg[a, b] = float(dst_img[r0 + a, c0 + b])
+        # sum and sum of squares of each shifted window: integers far below 2^53, so box
+        # sums give the very same doubles as the per-pixel loops did
+        for a in range(span):
+            for sx in range(ns):
+                t1 = 0.0
+                t2 = 0.0
+                for b in range(side):
+                    x = reg[a, sx + b]
+                    t1 += x
+                    t2 += x * x
+                row_w[a, sx] = t1
+                row_ww[a, sx] = t2
         for sy in range(ns):
+            # the cross term is not exact: each shift's sum keeps the (a, b) order, the
+            # shifts only run side by side
+            if ns == 7:
+                # the default +-3 search: seven independent sums in registers
+                q0 = q1 = q2 = q3 = q4 = q5 = q6 = 0.0
+                for a in range(side):
+                    ra = reg[sy + a]
+                    for b in range(side):
+                        wv = src[a * side + b]
+                        q0 += ra[b] * wv
+                        q1 += ra[b + 1] * wv
+                        q2 += ra[b + 2] * wv
+                        q3 += ra[b + 3] * wv
+                        q4 += ra[b + 4] * wv
+                        q5 += ra[b + 5] * wv
+                        q6 += ra[b + 6] * wv
+                acc[0] = q0
+                acc[1] = q1
+                acc[2] = q2
+                acc[3] = q3
+                acc[4] = q4
+                acc[5] = q5
+                acc[6] = q6
+            else:
+                for sx in range(ns):
+                    acc[sx] = 0.0
+                for a in range(side):
+                    ra = reg[sy + a]
+                    for b in range(side):
+                        wv = src[a * side + b]
+                        for sx in range(ns):
+                            acc[sx] += ra[sx + b] * wv
             for sx in range(ns):
                 s_w = 0.0
                 s_ww = 0.0
-                s_ws = 0.0
-                r0 = dv_i - search + sy - half
-                c0 = du_i - search + sx - half
                 for a in range(side):
-                    for b in range(side):
-                        x = float(dst_img[r0 + a, c0 + b])
-                        s_w += x
-                        s_ww += x * x
-                        s_ws += x * src[a * side + b]
-                cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * s_ws
+                    s_w += row_w[sy + a, sx]
+                    s_ww += row_ww[sy + a, sx]
+                cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * acc[sx]
         bv = 0
         bu = 0
         bc = cost[0, 0]
@@ -312,7 +686,35 @@ def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArr
 
 
 @njit(cache=True, nogil=True)
-def _so3_exp(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
+def _rotate_into(wx: float, wy: float, wz: float, R: NDArray[np.float64],
+                 K: NDArray[np.float64], E: NDArray[np.float64]) -> None:
+    """R <- exp([w]x) @ R in place (K, E: 3x3 scratch), without temporaries or BLAS calls.
+    The matrix products are the fused multiply-add chains (k in order) that OpenBLAS's dgemm
+    computes for them here: bit-equal to the np.dot version on x86-64 with FMA, checked in
+    test_kernels.py."""
+    _so3_exp_into(wx, wy, wz, K, E)
+    for j in range(3):
+        r0 = R[0, j]
+        r1 = R[1, j]
+        r2 = R[2, j]
+        for i in range(3):
+            R[i, j] = _fma(E[i, 2], r2, _fma(E[i, 1], r1, E[i, 0] * r0))
+
+
+@njit(cache=True, nogil=True)
+def _left_rotate(wx: float, wy: float, wz: float, R: NDArray[np.float64]
+                 ) -> NDArray[np.float64]:
+    """exp([w]x) @ R as a new array (:func:`_rotate_into`)."""
+    out = R.copy()
+    _rotate_into(wx, wy, wz, out, np.empty((3, 3)), np.empty((3, 3)))
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _so3_exp_into(wx: float, wy: float, wz: float, K: NDArray[np.float64],
+                  E: NDArray[np.float64]) -> None:
+    """E <- exp of the rotation vector w: I + a K + b (K K), K = [w]x (Rodrigues; the
+    element-wise sums in numpy's order; K is scratch)."""
     th = math.sqrt(wx * wx + wy * wy + wz * wz)
     if th < 1e-8:
         a = 1.0
@@ -320,15 +722,25 @@ def _so3_exp(wx: float, wy: float, wz: float) -> NDArray[np.float64]:
     else:
         a = math.sin(th) / th
         b = (1.0 - math.cos(th)) / (th * th)
-    K = np.array([[0.0, -wz, wy], [wz, 0.0, -wx], [-wy, wx, 0.0]])
-    return np.eye(3) + a * K + b * (K @ K)
+    K[0, 0] = 0.0
+    K[0, 1] = -wz
+    K[0, 2] = wy
+    K[1, 0] = wz
+    K[1, 1] = 0.0
+    K[1, 2] = -wx
+    K[2, 0] = -wy
+    K[2, 1] = wx
+    K[2, 2] = 0.0
+    for i in range(3):
+        for j in range(3):
+            kk = _fma(K[i, 2], K[2, j], _fma(K[i, 1], K[1, j], K[i, 0] * K[0, j]))
+            E[i, j] = ((1.0 if i == j else 0.0) + a * K[i, j]) + b * kk
 
 
 @njit(cache=True, nogil=True)
-def _solve6(A: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
-    """Gaussian elimination with partial pivoting on a 6x6 system (copies)."""
-    M = A.copy()
-    x = y.copy()
+def _solve6(M: NDArray[np.float64], x: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
+    """Gaussian elimination with partial pivoting on a 6x6 system, in place: M is destroyed,
+    x becomes the solution (returned too)."""
     n = 6
     for k in range(n):
         p = k
@@ -373,9 +785,16 @@ def gauss_newton_one(f: float, cu: float, cv: float, base: float, X: NDArray[np.
         wmax2 = max(wmax2, w[i] * w[i])
     damp = 1e-9 * (1.0 + wmax2)
     J = np.empty((4, 6))
+    # work arrays reused across iterations (the solve consumes them in place)
+    JtJ = np.empty((6, 6))
+    Jtr = np.empty(6)
+    K = np.empty((3, 3))
+    E = np.empty((3, 3))
     for _ in range(iters):
-        JtJ = np.zeros((6, 6))
-        Jtr = np.zeros(6)
+        for a in range(6):
+            Jtr[a] = 0.0
+            for b in range(6):
+                JtJ[a, b] = 0.0
         for i in range(n):
             qx = R[0, 0] * X[i, 0] + R[0, 1] * X[i, 1] + R[0, 2] * X[i, 2]
             qy = R[1, 0] * X[i, 0] + R[1, 1] * X[i, 1] + R[1, 2] * X[i, 2]
@@ -429,7 +848,7 @@ def gauss_newton_one(f: float, cu: float, cv: float, base: float, X: NDArray[np.
             if not math.isfinite(step[a]):
                 step[a] = 0.0
             big = max(big, abs(step[a]))
-        R = _so3_exp(step[0], step[1], step[2]) @ R
+        _rotate_into(step[0], step[1], step[2], R, K, E)
         t[0] += step[3]
         t[1] += step[4]
         t[2] += step[5]
@@ -504,6 +923,10 @@ def warm_up() -> None:
     z = np.zeros(len(rows), np.int64)
     match_windows(desc, z, idx, uv[:, 0] - 2, uv[:, 0] + 2, uv[:, 1] - 2, uv[:, 1] + 2,
                   np.sort(z), idx, uv, desc, 2, 2, 8, 8)
+    subpixel(resp, rows, cols)
+    fl = np.linspace(-1.0, 1.0, len(rows))
+    gk = rows // 8
+    group_consistent(gk, np.argsort(gk), fl, fl, fl, 1.0, 1.0, 3)
     pts = np.array([[20, 20]], np.int64)
     refine(img, pts, img, pts.astype(np.float64), 3, 3, 1, True)
     X = np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 6.0], [0.0, 1.0, 7.0]])
