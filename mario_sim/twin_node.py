@@ -58,8 +58,9 @@ class TwinNode(Node):
         self.declare_parameter("lockstep", False)
         self.declare_parameter("lockstep_topics", ["/joint_commands:0.04"])
         self.declare_parameter("lockstep_max_wait_s", 2.0)
-        # a stream that lapses (silent past lockstep_max_wait_s) more than this many times
-        # stops the twin with an error instead of crawling on (0: never)
+        # a stream that lapses (silent past lockstep_max_wait_s) more than this many times,
+        # with fewer than 100 answers between lapses, stops the twin with an error instead of
+        # crawling on (0: never)
         self.declare_parameter("lockstep_max_lapses", 0)
         # one stereo pair written as a PNG (left | right) once sim time passes save_frame_at_s
         self.declare_parameter("save_frame_path", "")
@@ -75,8 +76,10 @@ class TwinNode(Node):
             list(self.get_parameter("lockstep_topics").value))
         self.lockstep_max_wait_s = float(self.get_parameter("lockstep_max_wait_s").value)
         self.lockstep_max_lapses = int(self.get_parameter("lockstep_max_lapses").value)
-        #: how often each lockstep stream lapsed
+        #: how often each lockstep stream lapsed since it last answered _LAPSE_FORGIVEN times
+        #: in a row (a lapse under a load burst is forgiven; a stream losing samples is not)
         self.lockstep_lapses: dict[str, int] = {}
+        self._answers_since_lapse: dict[str, int] = {}
         self.save_frame_path = str(self.get_parameter("save_frame_path").value)
         self.save_frame_at_s = float(self.get_parameter("save_frame_at_s").value)
         #: sim time each lockstep topic was last heard; None = not yet / lapsed
@@ -125,6 +128,7 @@ class TwinNode(Node):
         """Note a lockstep stream's answer: its header stamp (the sim time the sender
         computed it for; deterministic), else the sim time it arrived (unstamped /cmd_vel)."""
         if topic in self.last_heard_s:
+            self._answers_since_lapse[topic] = self._answers_since_lapse.get(topic, 0) + 1
             stamp = getattr(getattr(msg, "header", None), "stamp", None)
             if stamp is not None:
                 self.last_heard_s[topic] = stamp.sec + stamp.nanosec * 1e-9
@@ -214,6 +218,9 @@ class TwinNode(Node):
         """A lockstep stream stayed silent past the wait: stop waiting for it, say so, and
         stop the twin (:class:`LockstepStalled`) once it has done so too often."""
         self.last_heard_s[topic] = None
+        if self._answers_since_lapse.get(topic, 0) >= _LAPSE_FORGIVEN:
+            self.lockstep_lapses[topic] = 0
+        self._answers_since_lapse[topic] = 0
         n = self.lockstep_lapses[topic] = self.lockstep_lapses.get(topic, 0) + 1
         self.get_logger().warning(f"lockstep: {topic} silent for {self.lockstep_max_wait_s} s "
                                   f"wall (lapse {n}); no longer waiting for it")
@@ -240,6 +247,8 @@ def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None
         executor.spin_once(timeout_sec=0.05)
 
 
+#: answers in a row after which a stream's earlier lapses no longer count
+_LAPSE_FORGIVEN = 100
 _LOCKSTEP_TYPES = {"/joint_commands": JointState, "/cmd_vel": Twist, "/vo/odom": Odometry,
                    "/route/cmd_vel_stamped": TwistStamped, "/wheel/odom": Odometry,
                    "/vo/quality": DiagnosticStatus, "/odometry/filtered": Odometry}

@@ -44,4 +44,4 @@
     lockstep: false
     lockstep_topics: ["/joint_commands:0.04"]   # TOPIC:LEAD_S; lead 0 = answer before /clock
     lockstep_max_wait_s: 2.0
-    lockstep_max_lapses: 0     # >0: a stream lapsing more often stops the twin (exit 3)
+    lockstep_max_lapses: 0     # >0: a stream lapsing more often (< 100 answers apart) stops the twin
