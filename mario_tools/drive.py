@@ -98,7 +98,9 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
         "twin.camera": args.camera,
         "twin.camera_rate_hz": args.camera_rate,
         "twin.real_time_factor": args.rtf,
-        "twin.wait_for_commands_s": 30.0,
+        # until the base, the route and (camera) VO are up: VO compiles its numba kernels
+        # before it subscribes, 30-70 s on a fresh machine under load (cached afterwards)
+        "twin.wait_for_commands_s": 120.0,
         "twin.wait_for_listeners": 2,  # the route follower and this drive's monitor
         **lockstep_setup(),
         "route.route": args.route,
