@@ -18,6 +18,7 @@ from dataclasses import fields
 import rclpy
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -133,6 +134,10 @@ def main(args: list[str] | None = None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:
+        if node is None or node.context.ok():
+            raise
+        # a publish raced the signal handler's shutdown (seen under load in CI): clean exit
     finally:
         if node is not None:
             node.driver.shutdown()

@@ -11,5 +11,5 @@ class ModelBuildError(RuntimeError):
     """The MuJoCo model could not be generated from the URDF and world."""
 
 
-class LockstepStalled(RuntimeError):
+class LockstepStalledError(RuntimeError):
     """A lockstep stream kept lapsing: a consumer stopped answering the twin's samples."""

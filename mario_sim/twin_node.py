@@ -27,7 +27,7 @@ from sensor_msgs.msg import CameraInfo, Image, Imu, JointState, NavSatFix
 
 from mario_sim import ros_conversions as conv
 from mario_sim.conditions import CONDITION_FIELDS
-from mario_sim.errors import LockstepStalled, SimConfigError
+from mario_sim.errors import LockstepStalledError, SimConfigError
 from mario_sim.twin import Twin, TwinParams
 
 _RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -216,7 +216,7 @@ class TwinNode(Node):
 
     def lapse(self, topic: str) -> None:
         """A lockstep stream stayed silent past the wait: stop waiting for it, say so, and
-        stop the twin (:class:`LockstepStalled`) once it has done so too often."""
+        stop the twin (:class:`LockstepStalledError`) once it has done so too often."""
         self.last_heard_s[topic] = None
         if self._answers_since_lapse.get(topic, 0) >= _LAPSE_FORGIVEN:
             self.lockstep_lapses[topic] = 0
@@ -229,7 +229,7 @@ class TwinNode(Node):
                    f"{self.lockstep_max_lapses}): its node is not answering the twin's "
                    "samples (lost messages or a stalled consumer); stopping instead of "
                    "crawling")
-            raise LockstepStalled(msg)
+            raise LockstepStalledError(msg)
 
 
 def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None:
@@ -360,7 +360,7 @@ def main(args: list[str] | None = None) -> int:
     except SimConfigError as err:
         print(f"mario twin: {err}", file=sys.stderr)
         return 2
-    except LockstepStalled as err:
+    except LockstepStalledError as err:
         print(f"mario twin: {err}", file=sys.stderr)
         return 3
     except (KeyboardInterrupt, ExternalShutdownException):
