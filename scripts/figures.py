@@ -2,6 +2,7 @@
 
     uv run python scripts/figures.py                      # everything (hours on 2 cores)
     uv run python scripts/figures.py --only drives        # one section (drives, data, benches)
+    uv run python scripts/figures.py --row mixed --force  # one row again
     uv run python scripts/figures.py --quick              # short stand-ins: checks the script
     uv run python scripts/figures.py --write-readme       # also replace README's table block
 
@@ -303,6 +304,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true",
                         help="short stand-ins for every command (checks the script, not the "
                              "figures); writes to out/figures-quick, never the README")
+    parser.add_argument("--row", action="append", default=None, metavar="NAME",
+                        help="run only this row (repeatable; its file stem under OUT/runs)")
     parser.add_argument("--force", action="store_true", help="rerun commands already saved")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
     parser.add_argument("--timeout", type=float, default=4 * 3600, help="per command, s")
@@ -315,6 +318,8 @@ def main(argv: list[str] | None = None) -> int:
     failed = []
     for key in run_sections:
         for row in SECTIONS[key][1]:
+            if args.row and row.name not in args.row:
+                continue
             if run_row(row, out, args.quick, args.force, args.timeout) is None and (
                     (row.quick if args.quick else row.argv) is not None):
                 failed.append(row.name)
