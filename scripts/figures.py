@@ -280,7 +280,12 @@ def table(out: Path, quick: bool, sections: list[str]) -> tuple[str, dict[str, A
         for row in rows:
             argv = row.quick if quick else row.argv
             path = out / "runs" / f"{row.stem}.json"
-            if argv is None or not path.exists():
+            if argv is None:
+                continue
+            if not path.exists():  # said, not dropped: the table shows what it lacks
+                lines.append(f"| `mario {' '.join(a for a in argv if a != '--no-report')}` | "
+                             f"{row.figure} | not measured in this run (`scripts/figures.py "
+                             f"--row {row.stem}`) | {row.thesis} |")
                 continue
             saved = json.loads(path.read_text())
             value = row.read(saved["result"])
