@@ -193,11 +193,14 @@ BENCHES = (
                   f"{_fmt(d.get('ik_avoid_batch_us'), '', 1)}", "floors 200 / 20",
         quick=("bench", "base", "--calls", "50", "--batch", "50", "--repeats", "1")),
     Row("bench_vo", ("bench", "vo"),
-        "ms per frame, median / p95, VGA; HD720 (twin frames, one core)",
+        "ms per frame, median / p95, VGA; HD720 (twin frames); KITTI_sequence_1 (one core)",
         lambda d: _join(_fmt(_get(d, "vga.median_ms"), "", 1), _fmt(_get(d, "vga.p95_ms"),
                                                                      "", 1)) + "; HD720 " +
-        _join(_fmt(_get(d, "hd720.median_ms"), "", 1), _fmt(_get(d, "hd720.p95_ms"), "", 1)),
-        "libviso2 39.5, fovis 20.3 (Table 6.1)",
+        _join(_fmt(_get(d, "hd720.median_ms"), "", 1), _fmt(_get(d, "hd720.p95_ms"), "", 1))
+        + "; KITTI " + _join(_fmt(_get(d, "kitti_seq1.median_ms"), "", 1),
+                             _fmt(_get(d, "kitti_seq1.p95_ms"), "", 1)),
+        "libviso2 39.5, fovis 20.3 (Table 6.1); issue floors VGA 7.5, KITTI 16 (libviso2 "
+        "here 20.6)",
         quick=None),
     Row("bench_fusion", ("bench", "fusion"), "µs per EKF predict + update",
         lambda d: _fmt(d.get("us_per_update"), "", 0), "floor 300",
@@ -331,8 +334,8 @@ def main(argv: list[str] | None = None) -> int:
     text, figures = table(out, args.quick, list(SECTIONS))
     m = machine()
     head = (f"Measured by `uv run python scripts/figures.py` on {m['host']} ({m['cpus']} CPUs, "
-            f"{m['platform']}), finished {m['date_utc']}; load average at the start "
-            f"{start['load_1_5_15']}, at the end {m['load_1_5_15']} (timings under load are "
+            f"{m['platform']}), table written {m['date_utc']}; each row's date, wall time and "
+            "load are in docs/figures/figures.json (timings under load are "
             "pessimistic; accuracy figures do not depend on load). Median [min, max] where a "
             "figure spreads.\n\n")
     out.mkdir(parents=True, exist_ok=True)
