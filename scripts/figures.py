@@ -285,14 +285,13 @@ def table(out: Path, quick: bool, sections: list[str]) -> tuple[str, dict[str, A
             path = out / "runs" / f"{row.stem}.json"
             if argv is None:
                 continue
+            shown = " ".join(a for a in argv if a != "--no-report")
             if not path.exists():  # said, not dropped: the table shows what it lacks
-                lines.append(f"| `mario {' '.join(a for a in argv if a != '--no-report')}` | "
-                             f"{row.figure} | not measured in this run (`scripts/figures.py "
-                             f"--row {row.stem}`) | {row.thesis} |")
+                lines.append(f"| `mario {shown}` | {row.figure} | not measured in this run "
+                             f"(`scripts/figures.py --row {row.stem}`) | {row.thesis} |")
                 continue
             saved = json.loads(path.read_text())
             value = row.read(saved["result"])
-            shown = " ".join(a for a in argv if a != "--no-report")
             lines.append(f"| `mario {shown}` | {row.figure} | {value} | {row.thesis} |")
             figures[row.name] = {"command": saved["command"], "figure": row.figure,
                                  "value": value, "wall_s": saved["wall_s"],
@@ -313,7 +312,7 @@ def main(argv: list[str] | None = None) -> int:
                         help="short stand-ins for every command (checks the script, not the "
                              "figures); writes to out/figures-quick, never the README")
     parser.add_argument("--row", action="append", default=None, metavar="NAME",
-                        help="run only this row (repeatable; its file stem under OUT/runs)")
+                        help="run only the row of this name (repeatable)")
     parser.add_argument("--force", action="store_true", help="rerun commands already saved")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
     parser.add_argument("--timeout", type=float, default=4 * 3600, help="per command, s")
