@@ -3,6 +3,7 @@
     uv run python scripts/figures.py                      # everything (hours on 2 cores)
     uv run python scripts/figures.py --only drives        # one section (drives, data, benches)
     uv run python scripts/figures.py --row mixed --force  # one row again
+    uv run python scripts/figures.py --row mixed_field    # a drive's field-conditions twin
     uv run python scripts/figures.py --quick              # short stand-ins: checks the script
     uv run python scripts/figures.py --write-readme       # also replace README's table block
 
@@ -45,11 +46,29 @@ class Row:
     shown: str | None = None       # the command as the table prints it (default: argv)
     extra: tuple[str, ...] = field(default_factory=tuple)  # argv the table leaves out
     runs_as: str | None = None     # another row's file stem: same command, read again
+    #: the same figure under ``--conditions field`` (drives only): True = the same argv with
+    #: the preset added; a tuple = that argv (fewer repeats where a run is long)
+    field_variant: bool | tuple[str, ...] = False
 
     @property
     def stem(self) -> str:
         """The saved run this row reads (OUT/runs/STEM.json)."""
         return self.runs_as or self.name
+
+    def field_row(self) -> Row | None:
+        """The row's ``field`` twin: its own saved run (STEM_field), same figure reader."""
+        if self.field_variant is False:
+            return None
+        argv = (self.field_variant if isinstance(self.field_variant, tuple)
+                else with_field(self.argv))
+        return Row(f"{self.name}_field", argv, self.figure, self.read, self.thesis,
+                   runs_as=f"{self.runs_as}_field" if self.runs_as else None)
+
+
+def with_field(argv: tuple[str, ...]) -> tuple[str, ...]:
+    """A drive's argv with ``--conditions field`` before its output options."""
+    cut = argv.index("--no-report") if "--no-report" in argv else len(argv)
+    return (*argv[:cut], "--conditions", "field", *argv[cut:])
 
 
 def _get(d: Any, path: str) -> Any:
@@ -83,75 +102,67 @@ def _agree(d: dict[str, Any], *keys: str) -> str:
 
 
 SHORT = ("drive", "--route", "rectangle:2x1")
+#: the camera loop under field conditions: three seeds, not five (each run is ~15 min here)
+ORCHARD_VGA_FIELD = ("drive", "--route", "orchard-loop", "--camera", "vga", "--conditions",
+                     "field", "--repeat", "3", "--no-report")
 
 DRIVES = (
     Row("default_same_seed", ("drive", "--repeat", "2", "--same-seed", "--no-report"),
         "two same-seed runs of the default drive: largest gap of WO / fused drift, tracking",
         lambda d: _agree(d, "wheel_odom.rmse_2d_m", "fused.rmse_2d_m", "tracking.vx_pct",
                          "tracking.wz_pct"), "issue floor 0.1 %",
-        quick=(*SHORT, "--repeat", "2", "--same-seed", "--no-report")),
+        quick=(*SHORT, "--repeat", "2", "--same-seed", "--no-report"), field_variant=True),
     Row("rectangle_6x4", ("drive", "--route", "rectangle:6x4", "--speed", "0.5", "--no-report"),
         "distance, sim time, real-time factor",
         lambda d: f"{_fmt(d.get('distance_m'), ' m', 1)}, {_fmt(d.get('duration_s'), ' s', 1)}, "
-                  f"{_fmt(d.get('sim_rtf'), '', 2)}", quick=None),
+                  f"{_fmt(d.get('sim_rtf'), '', 2)}", quick=None, field_variant=True),
     Row("mixed", ("drive", "--route", "mixed", "--repeat", "5", "--no-report"),
         "velocity tracking v_x / v_y / θ̇ (Table 4.1), %, seeds 0-4",
         lambda d: _join(*(_fmt(_get(d, f"tracking.{k}")) for k in ("vx_pct", "vy_pct",
                                                                      "wz_pct"))),
         "4.36 / 1.39 / 5.99 % (real robot 7.38 / 3.34 / 13.29 %)",
-        quick=None),
+        quick=None, field_variant=True),
     Row("rectangle_25x15", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
                             "--no-report"),
-        "wheel odometry 2-D drift, % of distance", lambda d: _fmt(_get(d, "wheel_odom.err_2d_pct"),
-                                                                   " %"),
-        "real WO 11.8 %", quick=None),
+        "wheel odometry / WO + IMU 2-D drift, % of distance",
+        lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
+                        _fmt(_get(d, "fused.err_2d_pct"), " %")),
+        "real WO 11.8 %", quick=None, field_variant=True),
     Row("orchard_vga", ("drive", "--route", "orchard-loop", "--camera", "vga", "--repeat", "5",
                         "--no-report"),
-        "WO / stereo VO / SVO+WO+IMU 2-D drift, %, seeds 0-4",
+        "WO / stereo VO / SVO+WO+IMU 2-D drift, %, seeds 0-4 (field 0-2)",
         lambda d: _join(*(_fmt(_get(d, f"{k}.err_2d_pct"), " %") for k in ("wheel_odom", "vo",
                                                                             "fused"))),
         "SVO_ANFIS-Filtered + WO + IMU 0.99 % (1.63 m)",
-        quick=None),
+        quick=None, field_variant=ORCHARD_VGA_FIELD),
     Row("orchard_vga_3d", ("drive", "--route", "orchard-loop", "--camera", "vga", "--repeat",
                            "5", "--no-report"),
         "VO 3-D drift %, max 2-D error of the fusion m (same runs)",
         lambda d: _join(_fmt(_get(d, "vo.err_3d_pct"), " %"), _fmt(_get(d, "fused.max_2d_m"),
                                                                    " m")),
         "3-D 0.8 %, max 3.77 m",
-        quick=None, runs_as="orchard_vga"),
+        quick=None, runs_as="orchard_vga", field_variant=ORCHARD_VGA_FIELD),
     Row("orchard_vga_same_seed", ("drive", "--route", "orchard-loop:20x3", "--camera", "vga",
                                   "--repeat", "2", "--same-seed", "--no-report"),
         "two same-seed camera runs: gap of VO / fused 2-D RMSE",
         lambda d: _agree(d, "vo.rmse_2d_m", "fused.rmse_2d_m"), "issue floor 1 %",
         quick=None),
-    Row("mixed_field", ("drive", "--route", "mixed", "--conditions", "field", "--repeat", "5",
-                        "--no-report"),
-        "field conditions (docs/sim.md): velocity tracking v_x / v_y / θ̇, %, seeds 0-4",
-        lambda d: _join(*(_fmt(_get(d, f"tracking.{k}")) for k in ("vx_pct", "vy_pct",
-                                                                     "wz_pct"))),
-        "real robot 7.38 / 3.34 / 13.29 %", quick=None),
-    Row("rectangle_25x15_field", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
-                                  "--conditions", "field", "--no-report"),
-        "field conditions: wheel odometry / WO + IMU 2-D drift, % of distance",
-        lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
-                        _fmt(_get(d, "fused.err_2d_pct"), " %")),
-        "real WO 11.8 %", quick=None),
     Row("orchard_gps", ("drive", "--route", "orchard-loop", "--gps", "sky_view", "--no-report"),
         "sky-view GPS (docs/fusion.md): fix / RTK fraction; fused max 2-D error, m; worst "
         "error where an alley is left, m",
         lambda d: f"{_fmt(_get(d, 'gps.fix_fraction'))} / {_fmt(_get(d, 'gps.rtk_fraction'))}; "
                   f"{_fmt(_get(d, 'fused.max_2d_m'), ' m')}; "
                   f"{_fmt(_get(d, 'row_ends.max_error_m'), ' m')}",
-        "1 m at the end of a 100 m row is acceptable", quick=None),
+        "1 m at the end of a 100 m row is acceptable", quick=None, field_variant=True),
     Row("rectangle_25x15_vga", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
                                 "--camera", "vga", "--no-report"),
         "VO 2-D / 3-D drift; SVO+WO+IMU 2-D, %",
         lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'))} / {_fmt(_get(d, 'vo.err_3d_pct'))}; "
                   f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
-        "libviso2 8.1 %, with IMU 1.3 % (Table 6.3: 1.09 m)", quick=None),
+        "libviso2 8.1 %, with IMU 1.3 % (Table 6.3: 1.09 m)", quick=None, field_variant=True),
     Row("orchard_wo_imu", ("drive", "--route", "orchard-loop", "--no-report"),
         "WO + IMU fusion 2-D drift, %", lambda d: _fmt(_get(d, "fused.err_2d_pct"), " %"),
-        "– (target ≤ 1.9 %)", quick=None),
+        "– (target ≤ 1.9 %)", quick=None, field_variant=True),
     Row("icr_sweep", ("drive", "--route", "icr-sweep", "--no-report"),
         "with avoidance: steering rate the base commanded (/joint_commands) / the servos "
         "did (/joint_states), rad/s (limit 6.3); smallest measured wheel speed while the "
@@ -160,7 +171,7 @@ DRIVES = (
                   f"{_fmt(_get(d, 'singularity.max_measured_steer_rate_rad_s'))}; "
                   f"{_fmt(_get(d, 'singularity.min_measured_wheel_speed_rad_s'), '', 3)}; "
                   f"{_fmt(_get(d, 'tracking.wz_pct'), ' %')}",
-        "Fig 5.7", quick=None),
+        "Fig 5.7", quick=None, field_variant=True),
     Row("icr_sweep_off", ("drive", "--route", "icr-sweep", "--no-singularity-avoidance",
                           "--no-report"),
         "without avoidance: the same figures",
@@ -168,7 +179,7 @@ DRIVES = (
                   f"{_fmt(_get(d, 'singularity.max_measured_steer_rate_rad_s'))}; "
                   f"{_fmt(_get(d, 'singularity.min_measured_wheel_speed_rad_s'), '', 3)}; "
                   f"{_fmt(_get(d, 'tracking.wz_pct'), ' %')}",
-        "Fig 5.7: wheel 2 stops without avoidance", quick=None),
+        "Fig 5.7: wheel 2 stops without avoidance", quick=None, field_variant=True),
 )
 
 DATA = (
@@ -273,30 +284,58 @@ def run_row(row: Row, out: Path, quick: bool, force: bool, timeout_s: float) -> 
     return result
 
 
+def _options_changed(before: tuple[str, ...], after: tuple[str, ...]) -> str:
+    """The ``--option value`` pairs of ``after`` that ``before`` lacks, as typed."""
+    pairs = {(a, b) for a, b in zip(before, (*before[1:], ""), strict=True)}
+    return " ".join(f"{a} {b}" for a, b in zip(after, (*after[1:], ""), strict=True)
+                    if a.startswith("--") and not b.startswith("--") and (a, b) not in pairs)
+
+
+def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
+    """A row's figure from its saved run, or what to run to measure it."""
+    path = out / "runs" / f"{row.stem}.json"
+    if not path.exists():  # said, not dropped: the table shows what it lacks
+        return f"not measured in this run (`scripts/figures.py --row {row.stem}`)", None
+    saved = json.loads(path.read_text())
+    value = row.read(saved["result"])
+    return value, {"command": saved["command"], "figure": row.figure, "value": value,
+                   "wall_s": saved["wall_s"], "load_before": saved["load_before"],
+                   "date_utc": saved["machine"]["date_utc"]}
+
+
 def table(out: Path, quick: bool, sections: list[str]) -> tuple[str, dict[str, Any]]:
-    """The markdown tables and the JSON of every figure, from the saved runs."""
+    """The markdown tables and the JSON of every figure, from the saved runs.
+
+    A section whose rows have ``--conditions field`` variants gets an ``ideal`` and a
+    ``field`` column (the field command is the ideal one with the preset added, unless
+    its cell says otherwise); the others one ``MARIO`` column.
+    """
     lines, figures = [], {}
     for key in sections:
         title, rows = SECTIONS[key]
-        lines += [f"**{title}**", "", "| command | figure | MARIO | thesis / floor |",
-                  "| --- | --- | --- | --- |"]
+        two = not quick and any(r.field_row() for r in rows)
+        lines += [f"**{title}**", "",
+                  "| command | figure | ideal | field (`--conditions field`) | thesis / floor |"
+                  if two else "| command | figure | MARIO | thesis / floor |",
+                  "| --- | --- | --- | --- | --- |" if two else "| --- | --- | --- | --- |"]
         for row in rows:
             argv = row.quick if quick else row.argv
-            path = out / "runs" / f"{row.stem}.json"
             if argv is None:
                 continue
             shown = " ".join(a for a in argv if a != "--no-report")
-            if not path.exists():  # said, not dropped: the table shows what it lacks
-                lines.append(f"| `mario {shown}` | {row.figure} | not measured in this run "
-                             f"(`scripts/figures.py --row {row.stem}`) | {row.thesis} |")
-                continue
-            saved = json.loads(path.read_text())
-            value = row.read(saved["result"])
-            lines.append(f"| `mario {shown}` | {row.figure} | {value} | {row.thesis} |")
-            figures[row.name] = {"command": saved["command"], "figure": row.figure,
-                                 "value": value, "wall_s": saved["wall_s"],
-                                 "load_before": saved["load_before"],
-                                 "date_utc": saved["machine"]["date_utc"]}
+            value, fig = _cell(row, out)
+            if fig:
+                figures[row.name] = fig
+            cells = [f"`mario {shown}`", row.figure, value]
+            if two:
+                frow = row.field_row()
+                fvalue, ffig = _cell(frow, out) if frow else ("–", None)
+                if frow and frow.argv != with_field(row.argv):  # say how it differs
+                    fvalue += f" (`{_options_changed(with_field(row.argv), frow.argv)}`)"
+                if frow and ffig:
+                    figures[frow.name] = ffig
+                cells.append(fvalue)
+            lines.append(f"| {' | '.join([*cells, row.thesis])} |")
         lines.append("")
     return "\n".join(lines), figures
 
@@ -314,6 +353,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--row", action="append", default=None, metavar="NAME",
                         help="run only the row of this name (repeatable)")
     parser.add_argument("--force", action="store_true", help="rerun commands already saved")
+    parser.add_argument("--ideal-only", action="store_true",
+                        help="leave out the --conditions field variants of the drives")
     parser.add_argument("--out", type=Path, default=ROOT / "docs" / "figures")
     parser.add_argument("--timeout", type=float, default=4 * 3600, help="per command, s")
     parser.add_argument("--write-readme", action="store_true",
@@ -324,7 +365,11 @@ def main(argv: list[str] | None = None) -> int:
     start = machine()
     failed = []
     for key in run_sections:
-        for row in SECTIONS[key][1]:
+        rows = [r for row in SECTIONS[key][1]
+                for r in (row, None if args.quick else row.field_row()) if r is not None]
+        if args.ideal_only:
+            rows = [r for r in rows if r.argv is None or "field" not in r.argv]
+        for row in rows:
             if args.row and row.name not in args.row:
                 continue
             if run_row(row, out, args.quick, args.force, args.timeout) is None and (

@@ -54,8 +54,8 @@ def _figures_commands() -> list[str]:
     figures = importlib.util.module_from_spec(spec)
     sys.modules["figures"] = figures  # dataclasses look their module up
     spec.loader.exec_module(figures)
-    return [" ".join(["mario", *row.argv]) for _, rows in figures.SECTIONS.values()
-            for row in rows]
+    return [" ".join(["mario", *r.argv]) for _, rows in figures.SECTIONS.values()
+            for row in rows for r in (row, row.field_row()) if r is not None]
 
 
 def test_every_readme_command_is_run_by_a_test_or_the_figures_script():

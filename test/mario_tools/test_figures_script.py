@@ -1,0 +1,63 @@
+"""scripts/figures.py: every drive's field variant is the same command under the preset,
+and the table shows an ideal and a field column from the saved runs."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def _figures():
+    spec = importlib.util.spec_from_file_location("figures", ROOT / "scripts" / "figures.py")
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules["figures"] = module  # dataclasses look their module up
+    spec.loader.exec_module(module)
+    return module
+
+
+def _without_repeat(argv: tuple[str, ...]) -> tuple[str, ...]:
+    if "--repeat" not in argv:
+        return argv
+    i = argv.index("--repeat")
+    return argv[:i] + argv[i + 2:]
+
+
+def test_field_variants_add_only_the_preset_and_have_their_own_runs():
+    figures = _figures()
+    stems = set()
+    for row in figures.DRIVES:
+        frow = row.field_row()
+        if frow is None:
+            continue
+        assert frow.argv.count("--conditions") == 1 and "field" in frow.argv, frow.argv
+        assert "--conditions" not in row.argv, row.name
+        # the same drive: the ideal command with the preset added (repeats may be fewer)
+        assert _without_repeat(frow.argv) == _without_repeat(figures.with_field(row.argv))
+        assert frow.stem.endswith("_field")
+        stems.add(frow.stem)
+    assert {"mixed_field", "rectangle_25x15_field", "orchard_vga_field"} <= stems
+
+
+def test_table_has_a_field_column_and_says_what_was_not_measured(tmp_path):
+    figures = _figures()
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
+             "machine": {"date_utc": "today"}}
+    for stem, drift in (("rectangle_25x15", 0.67), ("rectangle_25x15_field", 7.6)):
+        result = {"wheel_odom": {"err_2d_pct": drift}, "fused": {"err_2d_pct": drift / 2}}
+        (runs / f"{stem}.json").write_text(json.dumps({**saved, "result": result}))
+    text, figs = figures.table(tmp_path, quick=False, sections=["drives"])
+    row = next(line for line in text.splitlines()
+               if line.startswith("| `mario drive --route rectangle:25x15 --speed 0.25` "))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2:4] == ["0.67 % / 0.34 %", "7.60 % / 3.80 %"]
+    assert "ideal | field" in text
+    assert "not measured in this run (`scripts/figures.py --row orchard_vga_field`) " \
+           "(`--repeat 3`)" in text
+    assert set(figs) == {"rectangle_25x15", "rectangle_25x15_field"}
