@@ -268,6 +268,9 @@ def run(args: argparse.Namespace) -> int:
             if c not in (0, None, -2, -15):
                 progress(log_tail(launcher.log_path(key), key))
         wall = time.monotonic() - wall0
+        if code == 0 and not monitor.wait_vo_drained(timeout_s=5.0):
+            progress("mario drive: VO had not answered every rendered pair 5 s after the "
+                     "route ended")
         time.sleep(0.3)  # the last estimates in flight
         stop.set()
         spinner.join(timeout=5)

@@ -195,6 +195,20 @@ class DriveMonitor:
         while not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
 
+    def wait_vo_drained(self, timeout_s: float) -> bool:
+        """Wait (wall) until VO has answered every pair the twin rendered; False on timeout.
+
+        The route's "done" can arrive while VO still works on the last pair (tens of ms,
+        more on a loaded machine); stopping then would count that pair as lost.
+        """
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            with self._lock:
+                if not self.pair_stamps or len(self.vo_quality) >= len(self.pair_stamps):
+                    return True
+            time.sleep(0.02)
+        return False
+
     def wall_duration_s(self) -> float | None:
         """Wall seconds between the first command and the end of the route."""
         if self._wall_start is None:
