@@ -46,6 +46,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--gps", choices=("perfect", "sky_view"), default="perfect",
                         help="twin GPS model; sky_view also runs navsat and fuses GPS "
                              "(wo_imu_gps / svo_wo_imu_gps) and reports fix quality")
+    parser.add_argument("--kill", metavar="NODE@SIM_S", default=None,
+                        help="SIGKILL a node mid-drive, e.g. vo@40 (it respawns); the JSON "
+                             "gains fault: when it was killed and when its output came back")
     parser.add_argument("--record", metavar="OUT", default=None, help="record a rosbag2 bag")
     parser.add_argument("--report", metavar="DIR", default="reports/drive",
                         help="write plots and JSON to DIR (default reports/drive)")
@@ -185,6 +188,16 @@ def check_options(args: argparse.Namespace) -> None:
     if args.timeout is not None and not args.timeout > 0:
         msg = f"--timeout {args.timeout}: expected a positive number of seconds"
         raise DriveOptionError(msg)
+    if getattr(args, "kill", None):
+        from mario_tools.drive_fault import FaultSpecError, parse_kill
+
+        try:
+            node, _ = parse_kill(args.kill)
+        except FaultSpecError as err:
+            raise DriveOptionError(str(err)) from None
+        if node == "vo" and args.camera == "off":
+            msg = f"--kill {args.kill}: there is no VO without --camera"
+            raise DriveOptionError(msg)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -245,6 +258,11 @@ def run(args: argparse.Namespace) -> int:
 
     monitor = DriveMonitor(record_path=args.record, icr=args.route == "icr-sweep",
                            avoidance=not args.no_singularity_avoidance)
+    fault = None
+    if getattr(args, "kill", None):
+        from mario_tools.drive_fault import NodeKill, parse_kill
+
+        fault = NodeKill(*parse_kill(args.kill))
     wall0 = time.monotonic()
     code = 0
     try:
@@ -255,9 +273,15 @@ def run(args: argparse.Namespace) -> int:
         limit = args.timeout or _default_timeout(args)
         deadline = time.monotonic() + limit
         done = None
+        said = time.monotonic()
         while done is None and time.monotonic() < deadline:
-            done = launcher.wait_any_required(timeout_s=min(15.0, deadline - time.monotonic()))
-            progress(f"mario drive: {monitor.progress_line()}")
+            step = 15.0 if fault is None or fault.finished else 0.1  # a kill is due by sim time
+            done = launcher.wait_any_required(timeout_s=min(step, deadline - time.monotonic()))
+            if fault is not None and (line := fault.poll(launcher, monitor)):
+                progress(f"mario drive: {line}")
+            if done is not None or time.monotonic() - said >= 15.0:
+                said = time.monotonic()
+                progress(f"mario drive: {monitor.progress_line()}")
         if done is None:
             progress(f"mario drive: route not done after {limit:.0f} s wall; stopping")
             code = 1
@@ -268,7 +292,8 @@ def run(args: argparse.Namespace) -> int:
             if c not in (0, None, -2, -15):
                 progress(log_tail(launcher.log_path(key), key))
         wall = time.monotonic() - wall0
-        if code == 0 and not monitor.wait_vo_drained(timeout_s=5.0):
+        # (a killed VO never answers the pair it was working on: nothing to wait for)
+        if code == 0 and fault is None and not monitor.wait_vo_drained(timeout_s=5.0):
             progress("mario drive: VO had not answered every rendered pair 5 s after the "
                      "route ended")
         time.sleep(0.3)  # the last estimates in flight
@@ -294,6 +319,8 @@ def run(args: argparse.Namespace) -> int:
     result["route"] = args.route
     result["world"] = world
     result["conditions"] = {"preset": args.conditions, "seed": args.seed}
+    if fault is not None:
+        result["fault"] = fault.figures()
     if args.gps != "perfect":
         from mario_tools.gps_metrics import drive_gps_figures
 

@@ -195,6 +195,21 @@ class DriveMonitor:
         while not stop.is_set():
             executor.spin_once(timeout_sec=0.05)
 
+    def sim_time_s(self) -> float | None:
+        """The latest ground-truth stamp (the twin's sim time), None before the first."""
+        with self._lock:
+            return self.gt[-1][0] if self.gt else None
+
+    def arrivals(self, topic: str) -> int:
+        """How many estimates have arrived on ``topic`` (one of ESTIMATE_TOPICS)."""
+        with self._lock:
+            return len(self.est[topic])
+
+    def stamp_of(self, topic: str, index: int) -> float:
+        """The header stamp of the ``index``-th estimate that arrived on ``topic``."""
+        with self._lock:
+            return self.est[topic][index][0]
+
     def wait_vo_drained(self, timeout_s: float) -> bool:
         """Wait (wall) until VO has answered every pair the twin rendered; False on timeout.
 

@@ -37,6 +37,11 @@ import mario_tools
 from mario_tools import nodes as node_registry
 from mario_tools.ros_env import GraphConfigError, free_domain_id, graph_env, release_domain_id
 
+#: set in every node's environment: how many times the launcher has respawned it (0 at the
+#: first start), so a node can tell a restart after a crash from a fresh start (the VO node
+#: resumes from the fused pose; docs/launch.md)
+RESPAWN_ENV = "MARIO_RESPAWN_COUNT"
+
 #: Repository / installed-package root: params_file paths are relative to it.
 PACKAGE_ROOT = Path(mario_tools.__file__).resolve().parents[1]
 #: Where ``mario launch NAME`` looks for NAME.yaml.
@@ -768,7 +773,8 @@ class Launcher:
         try:
             child.proc = subprocess.Popen(
                 argv, stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                env=self.env, cwd=str(self.log_dir), start_new_session=True,
+                env={**self.env, RESPAWN_ENV: str(child.restarts)}, cwd=str(self.log_dir),
+                start_new_session=True,
                 preexec_fn=functools.partial(_child_setup, os.getpid()),
             )
         except OSError as err:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import array
 import dataclasses
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -47,6 +48,8 @@ NODE_NAME = conv.NODE_NAME
 _RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: Variance given to the start pose and to frames whose covariance is not finite.
 _FALLBACK_VAR = 1e-2
+#: the launcher's respawn counter (mario_tools.launcher.RESPAWN_ENV): > 0 after a crash
+_RESPAWN_ENV = "MARIO_RESPAWN_COUNT"
 #: Parameters every rclpy node may carry besides ours.
 _STANDARD_PARAMS = ("use_sim_time", "qos_overrides")
 
@@ -76,8 +79,12 @@ class StereoVoNode(Node):
         self.declare_parameter("odom_frame_id", "odom")
         self.declare_parameter("base_frame_id", "base_link")
         self.declare_parameter("max_pending", 8)
+        # after a respawn, start from this topic's latest pose (the fused estimate), not at
+        # the odom origin: fusion takes VO as an absolute position ("" = always the origin)
+        self.declare_parameter("resume_from_topic", "/odometry/filtered")
         declared = set(vo_defaults) | {"camera_in_base", "odom_frame_id", "base_frame_id",
-                                       "max_pending"} | set(_STANDARD_PARAMS)
+                                       "max_pending", "resume_from_topic"} | set(
+                                           _STANDARD_PARAMS)
         given = {name.split(".")[0] for name in self._parameter_overrides}
         unknown = sorted(given - declared)
         if unknown:  # a typo in the YAML must not silently fall back to a default
@@ -97,6 +104,15 @@ class StereoVoNode(Node):
         self._pose_cov = np.eye(6) * 0.0
         self._ref_stamp_ns: int | None = None
         self._published_start = False
+        #: the pose to resume from after a respawn: (pose (4, 4), body covariance (6, 6))
+        self._resume: tuple[np.ndarray, np.ndarray] | None = None
+        self._resume_sub = None
+        resume_topic = str(self.get_parameter("resume_from_topic").value)
+        respawns = os.environ.get(_RESPAWN_ENV, "0")
+        if resume_topic and respawns.isdigit() and int(respawns) > 0:
+            self._resume_sub = self.create_subscription(Odometry, resume_topic,
+                                                        self._on_resume_pose, 10)
+            self.get_logger().info(f"respawn {respawns}: resuming from {resume_topic}")
 
         self._pub_odom = self.create_publisher(Odometry, "/vo/odom", _RELIABLE)
         self._pub_quality = self.create_publisher(DiagnosticStatus, "/vo/quality", _RELIABLE)
@@ -113,6 +129,27 @@ class StereoVoNode(Node):
         self.get_logger().info(f"stereo VO ready: camera_in_base [{mount}], "
                                f"{self.params.ransac_iters} RANSAC draws, half resolution "
                                f"{'on' if self.params.half_resolution else 'off'}")
+
+    def _on_resume_pose(self, msg: Odometry) -> None:
+        pose, cov, _, _ = conv.odometry_from_ros(msg)
+        if np.all(np.isfinite(pose)) and np.all(np.isfinite(cov)):
+            # the message's covariance is in the parent's axes; the node keeps the body's
+            self._resume = (pose, covariance_in_parent(cov, pose[:3, :3].T))
+
+    def _start_pose(self) -> None:
+        """Before the first published pose of a respawned node: continue from the fused
+        pose (the odom frame stays the one fusion and the drive use); else the origin."""
+        if self._resume_sub is None:
+            return
+        if self._resume is not None:
+            self._pose, self._pose_cov = self._resume[0].copy(), self._resume[1].copy()
+            x, y, z = self._pose[:3, 3]
+            self.get_logger().info(f"resumed at ({x:.3f}, {y:.3f}, {z:.3f}) m")
+        else:
+            self.get_logger().warning("respawned, but no pose on the resume topic yet: "
+                                      "starting at the odom origin")
+        self.destroy_subscription(self._resume_sub)
+        self._resume_sub = None
 
     # -- pairing ---------------------------------------------------------------------------
     def _on_image(self, side: str, msg: Image) -> None:
@@ -152,6 +189,9 @@ class StereoVoNode(Node):
             self.get_logger().error(f"VO failed on frame {stamp_ns}: {err!r}")
             self._vo.reset()
             result = _failure(f"internal error: {err}", (time.perf_counter() - t0) * 1e3)
+        if not self._published_start and (not result.failed or "initialising" in
+                                          result.reason):
+            self._start_pose()
         if not result.failed:
             self._integrate(result, stamp_ns, self._ref_stamp_ns)
         elif not self._published_start and "initialising" in result.reason:

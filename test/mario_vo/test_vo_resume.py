@@ -1,0 +1,123 @@
+"""A respawned VO node resumes from the fused pose; a fresh one starts at the odom origin.
+
+Fusion takes VO as an absolute position (svo_wo_imu.yaml): a VO that came back from a crash
+at the origin would drag the estimate there. Real DDS: the node in its own process, the
+launcher's respawn counter in its environment, /odometry/filtered published beside it.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mario_tools.launcher import RESPAWN_ENV
+from mario_tools.ros_env import graph_env
+from mario_vo.camera import StereoCamera
+from mario_vo.synthetic import CorridorRenderer, CorridorScene, motion_poses
+
+REPO = Path(__file__).resolve().parents[2]
+CAM = StereoCamera.zed_vga()
+pytestmark = pytest.mark.slow
+FUSED_XYZ, FUSED_YAW = (3.0, -2.0, 0.1), 0.5
+
+
+@pytest.mark.parametrize("respawns, resumes", [("1", True), ("0", False)])
+def test_vo_resumes_from_the_fused_pose_only_after_a_respawn(ros_domain: int, respawns: str,
+                                                              resumes: bool) -> None:
+    import rclpy
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+    from sensor_msgs.msg import CameraInfo, Image
+
+    from mario_vo import ros_conversions as conv
+
+    renderer = CorridorRenderer(CorridorScene(seed=5), CAM)
+    rng = np.random.default_rng(0)
+    pairs = [renderer.render_pair(p, 1.0, rng) for p in motion_poses(3, np.array([0, 0, 0.1]),
+                                                                        np.zeros(3))]
+    env = {**graph_env(ros_domain), RESPAWN_ENV: respawns}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mario_vo.vo_node", "--ros-args", "--params-file",
+         str(REPO / "mario_vo" / "config" / "vo.yaml")],
+        env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    node = rclpy.create_node("vo_resume_test", context=ctx)
+    try:
+        ex = SingleThreadedExecutor(context=ctx)
+        ex.add_node(node)
+
+        def wait(cond, timeout_s: float) -> bool:
+            end = time.monotonic() + timeout_s
+            while time.monotonic() < end:
+                ex.spin_once(timeout_sec=0.05)
+                if cond():
+                    return True
+            return False
+
+        odom: list[Odometry] = []
+        rel = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
+        node.create_subscription(Odometry, "/vo/odom", odom.append, rel)
+        fused_pub = node.create_publisher(Odometry, "/odometry/filtered", 10)
+        fused = np.eye(4)
+        c, s = math.cos(FUSED_YAW), math.sin(FUSED_YAW)
+        fused[:2, :2] = [[c, -s], [s, c]]
+        fused[:3, 3] = FUSED_XYZ
+        sd = qos_profile_sensor_data
+        pub = {name: node.create_publisher(typ, topic, sd) for name, typ, topic in (
+            ("li", CameraInfo, "/stereo/left/camera_info"),
+            ("ri", CameraInfo, "/stereo/right/camera_info"),
+            ("l", Image, "/stereo/left/image_rect"), ("r", Image, "/stereo/right/image_rect"))}
+        assert wait(lambda: all(p.get_subscription_count() > 0 for p in pub.values()), 30.0), \
+            "the VO node did not come up"
+        if resumes:
+            assert wait(lambda: fused_pub.get_subscription_count() > 0, 10.0), \
+                "a respawned VO must listen to the fused pose"
+        else:
+            assert fused_pub.get_subscription_count() == 0
+        for _ in range(3):
+            fused_pub.publish(conv.odometry_to_ros(fused, np.eye(6) * 0.01, np.zeros(6),
+                                                   np.eye(6), conv.ns_to_stamp(900_000_000),
+                                                   "odom", "base_link"))
+            wait(lambda: False, 0.1)
+        for k, (left, right) in enumerate(pairs):
+            for _attempt in range(5):  # best-effort images: retry a frame lost in transit
+                n = len(odom)
+                stamp = conv.ns_to_stamp(1_000_000_000 + k * 100_000_000)
+                pub["li"].publish(conv.camera_info_to_ros(CAM, False, stamp, "left_optical"))
+                pub["ri"].publish(conv.camera_info_to_ros(CAM, True, stamp, "right_optical"))
+                wait(lambda: False, 0.2)
+                pub["r"].publish(conv.image_to_ros(right, stamp, "right_optical"))
+                pub["l"].publish(conv.image_to_ros(left, stamp, "left_optical"))
+                if wait(lambda: len(odom) > n, 10.0):  # noqa: B023
+                    break
+            else:
+                pytest.fail(f"no /vo/odom for frame {k}")
+        start, last = (conv.odometry_from_ros(m)[0] for m in (odom[0], odom[-1]))
+        expected_start = fused if resumes else np.eye(4)
+        np.testing.assert_allclose(start, expected_start, atol=1e-9)
+        # two 0.1 m steps forward along the start pose's heading
+        heading = expected_start[:3, 0]
+        np.testing.assert_allclose(last[:3, 3], expected_start[:3, 3] + 0.2 * heading,
+                                   atol=0.02)
+    finally:
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+        if proc.stdout is not None:
+            log = proc.stdout.read().decode(errors="replace")
+            assert ("resumed at (3.000, -2.000, 0.100) m" in log) == resumes, log[-2000:]
+    assert os.environ.get(RESPAWN_ENV) is None  # the test's own environment untouched
