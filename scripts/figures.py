@@ -163,6 +163,15 @@ DRIVES = (
     Row("orchard_wo_imu", ("drive", "--route", "orchard-loop", "--no-report"),
         "WO + IMU fusion 2-D drift, %", lambda d: _fmt(_get(d, "fused.err_2d_pct"), " %"),
         "– (target ≤ 1.9 %)", quick=None, field_variant=True),
+    Row("vo_kill", ("drive", "--route", "rectangle:10x6", "--speed", "0.4", "--camera", "vga",
+                    "--kill", "vo@40", "--no-report"),
+        "VO SIGKILLed at 40 s and respawned (docs/fusion.md, *Losing a source*): back after "
+        "s sim / s wall; fused 2-D / 3-D RMSE, m",
+        lambda d: f"{_fmt(_get(d, 'fault.back_after_s'))} / "
+                  f"{_fmt(_get(d, 'fault.back_after_wall_s'), '', 1)}; "
+                  f"{_fmt(_get(d, 'fused.rmse_2d_m'), '', 3)} / "
+                  f"{_fmt(_get(d, 'fused.rmse_3d_m'), '', 3)} m",
+        "issue floors: back within 5 s, 3-D within 1.5 × 2-D", quick=None),
     Row("icr_sweep", ("drive", "--route", "icr-sweep", "--no-report"),
         "with avoidance: steering rate the base commanded (/joint_commands) / the servos "
         "did (/joint_states), rad/s (limit 6.3); smallest measured wheel speed while the "
