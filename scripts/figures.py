@@ -174,10 +174,11 @@ DRIVES = (
         "issue floors: back within 5 s, 3-D within 1.5 × 2-D", quick=None),
     Row("icr_sweep", ("drive", "--route", "icr-sweep", "--no-report"),
         "with avoidance: steering rate the base commanded (/joint_commands) / the servos "
-        "did (/joint_states), rad/s (limit 6.3); smallest measured wheel speed while the "
-        "ICR crosses an axis, rad/s; yaw-rate tracking",
+        "did (/joint_states), rad/s (limit 6.3); smallest wheel speed sent / measured while "
+        "the ICR crosses an axis, rad/s; yaw-rate tracking",
         lambda d: f"{_fmt(_get(d, 'singularity.max_sent_steer_rate_rad_s'))} / "
                   f"{_fmt(_get(d, 'singularity.max_measured_steer_rate_rad_s'))}; "
+                  f"{_fmt(_get(d, 'singularity.min_sent_wheel_speed_rad_s'), '', 3)} / "
                   f"{_fmt(_get(d, 'singularity.min_measured_wheel_speed_rad_s'), '', 3)}; "
                   f"{_fmt(_get(d, 'tracking.wz_pct'), ' %')}",
         "Fig 5.7", quick=None, field_variant=True),
@@ -186,6 +187,7 @@ DRIVES = (
         "without avoidance: the same figures",
         lambda d: f"{_fmt(_get(d, 'singularity.max_sent_steer_rate_rad_s'))} / "
                   f"{_fmt(_get(d, 'singularity.max_measured_steer_rate_rad_s'))}; "
+                  f"{_fmt(_get(d, 'singularity.min_sent_wheel_speed_rad_s'), '', 3)} / "
                   f"{_fmt(_get(d, 'singularity.min_measured_wheel_speed_rad_s'), '', 3)}; "
                   f"{_fmt(_get(d, 'tracking.wz_pct'), ' %')}",
         "Fig 5.7: wheel 2 stops without avoidance", quick=None, field_variant=True),
