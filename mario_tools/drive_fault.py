@@ -77,10 +77,16 @@ class NodeKill:
             os.kill(pid, signal.SIGKILL)
             self.killed_sim_s, self._killed_wall = now, time.monotonic()
             return f"killed {self.node} (pid {pid}) at sim t = {now:.1f} s"
-        if self.back_wall_s is None and monitor.arrivals(topic) > self._arrivals_at_kill:
+        # back: the first output stamped after the kill (what was in flight when the old
+        # process died is stamped before it)
+        while self.back_wall_s is None and monitor.arrivals(topic) > self._arrivals_at_kill:
+            stamp = monitor.stamp_of(topic, self._arrivals_at_kill)
+            self._arrivals_at_kill += 1
+            if stamp <= self.killed_sim_s:
+                continue
             assert self._killed_wall is not None
             self.back_wall_s = time.monotonic() - self._killed_wall
-            self.back_sim_s = monitor.stamp_of(topic, self._arrivals_at_kill) - self.killed_sim_s
+            self.back_sim_s = stamp - self.killed_sim_s
             return (f"{self.node} back on {topic} after {self.back_sim_s:.2f} s sim, "
                     f"{self.back_wall_s:.1f} s wall")
         return None

@@ -69,6 +69,8 @@ def test_the_kill_is_a_sigkill_at_the_planned_sim_time_and_the_return_is_timed()
         assert "killed vo" in (kill.poll(launcher, monitor) or "")
         assert victim.wait(timeout=10) == -signal.SIGKILL
         assert kill.poll(launcher, monitor) is None and not kill.finished  # not back yet
+        monitor.rows.append(39.9)  # in flight when the old process died: not a return
+        assert kill.poll(launcher, monitor) is None and not kill.finished
         monitor.rows.append(41.52)                            # the respawned node's first pose
         assert "back on /vo/odom after 1.50 s sim" in (kill.poll(launcher, monitor) or "")
         fig = kill.figures()
