@@ -107,7 +107,8 @@ def test_steering_rate_is_limited_like_the_servo(flat):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "open (issue 14): nothing models the servo motor's back-EMF, so a saturated 1 N m servo "
+    "an open finding (docs/sim.md, Steering servos: needs the real servo measured): "
+    "nothing models the servo motor's back-EMF, so a saturated 1 N m servo "
     "accelerates the 0.004 kg m^2 steering at 250 rad/s^2 past its slewed target to ~10 rad/s; "
     "a torque-speed-line damping (effort / rated speed = 0.159 N m s/rad) keeps it at 5.4 rad/s "
     "but then the icr-sweep's measured wheel at the axis stalls with avoidance (docs/sim.md)"))

@@ -104,4 +104,5 @@ def test_icr_sweep_with_and_without_singularity_avoidance():
         assert result["singularity"]["max_sent_steer_rate_rad_s"] <= 6.31  # the rate limit
     if on["max_measured_steer_rate_rad_s"] >= 6.3 + 0.3:  # seen at 10-11 rad/s after the merge
         pytest.xfail(f"servo rate measured from /joint_states "
-                     f"{on['max_measured_steer_rate_rad_s']:.1f} rad/s > 6.6: open (issue 14)")
+                     f"{on['max_measured_steer_rate_rad_s']:.1f} rad/s > 6.6: an open finding "
+                     "(docs/sim.md, Steering servos)")

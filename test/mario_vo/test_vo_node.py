@@ -67,6 +67,11 @@ def test_node_publishes_odometry_quality_and_failure_reports(ros_domain: int) ->
         assert _wait(lambda: all(p.get_subscription_count() > 0 for p in pub.values())
                      and node.count_publishers("/vo/quality") > 0, 30.0, spin), \
             "the VO node did not come up"
+        # a first start (no respawn count) starts at the origin: it never listens to the
+        # fused pose, whatever fusion publishes (test_vo_resume.py: after a respawn it does)
+        fused_pub = node.create_publisher(Odometry, "/odometry/filtered", 10)
+        _wait(lambda: False, 0.5, spin)
+        assert fused_pub.get_subscription_count() == 0
 
         def send(k: int, left: np.ndarray, right: np.ndarray, info: bool = True,
                  required: bool = True) -> dict | None:

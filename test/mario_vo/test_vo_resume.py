@@ -1,4 +1,5 @@
-"""A respawned VO node resumes from the fused pose; a fresh one starts at the odom origin.
+"""A respawned VO node resumes from the fused pose (a fresh one starts at the odom origin
+and does not listen to it: test_vo_node.py).
 
 Fusion takes VO as an absolute position (svo_wo_imu.yaml): a VO that came back from a crash
 at the origin would drag the estimate there. Real DDS: the node in its own process, the
@@ -28,9 +29,7 @@ pytestmark = pytest.mark.slow
 FUSED_XYZ, FUSED_YAW = (3.0, -2.0, 0.1), 0.5
 
 
-@pytest.mark.parametrize("respawns, resumes", [("1", True), ("0", False)])
-def test_vo_resumes_from_the_fused_pose_only_after_a_respawn(ros_domain: int, respawns: str,
-                                                              resumes: bool) -> None:
+def test_a_respawned_vo_resumes_from_the_fused_pose(ros_domain: int) -> None:
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -43,7 +42,7 @@ def test_vo_resumes_from_the_fused_pose_only_after_a_respawn(ros_domain: int, re
     rng = np.random.default_rng(0)
     pairs = [renderer.render_pair(p, 1.0, rng) for p in motion_poses(3, np.array([0, 0, 0.1]),
                                                                         np.zeros(3))]
-    env = {**graph_env(ros_domain), RESPAWN_ENV: respawns}
+    env = {**graph_env(ros_domain), RESPAWN_ENV: "1"}
     proc = subprocess.Popen(
         [sys.executable, "-m", "mario_vo.vo_node", "--ros-args", "--params-file",
          str(REPO / "mario_vo" / "config" / "vo.yaml")],
@@ -78,11 +77,8 @@ def test_vo_resumes_from_the_fused_pose_only_after_a_respawn(ros_domain: int, re
             ("l", Image, "/stereo/left/image_rect"), ("r", Image, "/stereo/right/image_rect"))}
         assert wait(lambda: all(p.get_subscription_count() > 0 for p in pub.values()), 30.0), \
             "the VO node did not come up"
-        if resumes:
-            assert wait(lambda: fused_pub.get_subscription_count() > 0, 10.0), \
-                "a respawned VO must listen to the fused pose"
-        else:
-            assert fused_pub.get_subscription_count() == 0
+        assert wait(lambda: fused_pub.get_subscription_count() > 0, 10.0), \
+            "a respawned VO must listen to the fused pose"
         for _ in range(3):
             fused_pub.publish(conv.odometry_to_ros(fused, np.eye(6) * 0.01, np.zeros(6),
                                                    np.eye(6), conv.ns_to_stamp(900_000_000),
@@ -102,12 +98,9 @@ def test_vo_resumes_from_the_fused_pose_only_after_a_respawn(ros_domain: int, re
             else:
                 pytest.fail(f"no /vo/odom for frame {k}")
         start, last = (conv.odometry_from_ros(m)[0] for m in (odom[0], odom[-1]))
-        expected_start = fused if resumes else np.eye(4)
-        np.testing.assert_allclose(start, expected_start, atol=1e-9)
-        # two 0.1 m steps forward along the start pose's heading
-        heading = expected_start[:3, 0]
-        np.testing.assert_allclose(last[:3, 3], expected_start[:3, 3] + 0.2 * heading,
-                                   atol=0.02)
+        np.testing.assert_allclose(start, fused, atol=1e-9)
+        # two 0.1 m steps forward along the resumed heading
+        np.testing.assert_allclose(last[:3, 3], fused[:3, 3] + 0.2 * fused[:3, 0], atol=0.02)
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
@@ -119,5 +112,5 @@ def test_vo_resumes_from_the_fused_pose_only_after_a_respawn(ros_domain: int, re
             proc.wait()
         if proc.stdout is not None:
             log = proc.stdout.read().decode(errors="replace")
-            assert ("resumed at (3.000, -2.000, 0.100) m" in log) == resumes, log[-2000:]
+            assert "resumed at (3.000, -2.000, 0.100) m" in log, log[-2000:]
     assert os.environ.get(RESPAWN_ENV) is None  # the test's own environment untouched
