@@ -12,13 +12,14 @@ import pytest
 pytestmark = pytest.mark.slow
 
 
+@pytest.mark.timeout(900)  # 246 s on a quiet CI machine (21 Dec): the global 300 s is too close
 def test_short_orchard_drive_in_field_conditions_reports_preset_seed_and_what_vo_saw(tmp_path):
     report = tmp_path / "report"
     proc = subprocess.run(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "orchard-loop:4x3",
          "--camera", "vga", "--camera-rate", "5", "--conditions", "field", "--seed", "3",
-         "--timeout", "1100", "--json", "--report", str(report)],
-        capture_output=True, text=True, timeout=1200, check=False)
+         "--timeout", "780", "--json", "--report", str(report)],
+        capture_output=True, text=True, timeout=840, check=False)  # < the test's 900 s
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout)
     assert result["conditions"] == {"preset": "field", "seed": 3}

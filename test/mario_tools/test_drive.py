@@ -72,12 +72,13 @@ def test_hd720_drive_gets_every_rendered_pair_to_vo():
 def _icr_sweep(*extra: str) -> dict:
     proc = subprocess.run(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "icr-sweep", "--json",
-         "--no-report", *extra], capture_output=True, text=True, timeout=140,  # two in one test
+         "--no-report", *extra], capture_output=True, text=True, timeout=280,  # two in one test
         check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout)
 
 
+@pytest.mark.timeout(600)  # two drives; one took 140 s on a quiet CI machine (21 Dec)
 def test_icr_sweep_with_and_without_singularity_avoidance():
     """Thesis Fig 5.7 on the twin: without avoidance the wheel whose axis the ICR crosses
     stops; with it the wheel keeps turning, and the heading rate is still followed."""
