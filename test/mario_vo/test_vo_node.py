@@ -28,7 +28,7 @@ def _wait(cond, timeout_s: float, spin) -> bool:
     return False
 
 
-def test_node_publishes_odometry_quality_and_failure_reports(ros_domain: int) -> None:
+def test_node_publishes_odometry_quality_and_failure_reports(vo_nodes) -> None:
     import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.msg import Odometry
@@ -42,10 +42,7 @@ def test_node_publishes_odometry_quality_and_failure_reports(ros_domain: int) ->
     # the camera drives 0.1 m forward per frame: base_link goes +x
     pairs = [renderer.render_pair(p, 1.0, rng) for p in motion_poses(4, np.array([0, 0, 0.1]),
                                                                         np.zeros(3))]
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "mario_vo.vo_node", "--ros-args", "--params-file",
-         str(REPO / "mario_vo" / "config" / "vo.yaml")],
-        env=graph_env(ros_domain), cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc = vo_nodes.start()
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("vo_test_driver", context=ctx)
@@ -126,12 +123,6 @@ def test_node_publishes_odometry_quality_and_failure_reports(ros_domain: int) ->
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 @pytest.mark.parametrize("override, text", [

@@ -10,26 +10,21 @@ from __future__ import annotations
 
 import math
 import os
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from mario_tools.launcher import RESPAWN_ENV
-from mario_tools.ros_env import graph_env
 from mario_vo.camera import StereoCamera
 from mario_vo.synthetic import CorridorRenderer, CorridorScene, motion_poses
 
-REPO = Path(__file__).resolve().parents[2]
 CAM = StereoCamera.zed_vga()
 pytestmark = pytest.mark.slow
 FUSED_XYZ, FUSED_YAW = (3.0, -2.0, 0.1), 0.5
 
 
-def test_a_respawned_vo_resumes_from_the_fused_pose(ros_domain: int) -> None:
+def test_a_respawned_vo_resumes_from_the_fused_pose(vo_nodes) -> None:
     import rclpy
     from nav_msgs.msg import Odometry
     from rclpy.executors import SingleThreadedExecutor
@@ -42,11 +37,7 @@ def test_a_respawned_vo_resumes_from_the_fused_pose(ros_domain: int) -> None:
     rng = np.random.default_rng(0)
     pairs = [renderer.render_pair(p, 1.0, rng) for p in motion_poses(3, np.array([0, 0, 0.1]),
                                                                         np.zeros(3))]
-    env = {**graph_env(ros_domain), RESPAWN_ENV: "1"}
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "mario_vo.vo_node", "--ros-args", "--params-file",
-         str(REPO / "mario_vo" / "config" / "vo.yaml")],
-        env=env, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    proc = vo_nodes.start({RESPAWN_ENV: "1"})
     ctx = rclpy.Context()
     rclpy.init(context=ctx)
     node = rclpy.create_node("vo_resume_test", context=ctx)
@@ -104,13 +95,6 @@ def test_a_respawned_vo_resumes_from_the_fused_pose(ros_domain: int) -> None:
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
-        if proc.stdout is not None:
-            log = proc.stdout.read().decode(errors="replace")
-            assert "resumed at (3.000, -2.000, 0.100) m" in log, log[-2000:]
+    log = vo_nodes.stop(proc)
+    assert "resumed at (3.000, -2.000, 0.100) m" in log, log[-2000:]
     assert os.environ.get(RESPAWN_ENV) is None  # the test's own environment untouched
