@@ -8,7 +8,8 @@ end; a :class:`SpotTurnLeg` turns on the spot to a heading. Time-scripted routes
 
 Specs: ``rectangle:WxH[:R]`` (R: corner arc radius, default 0 = spot turns),
 ``orchard-loop[:LxS]`` (row length × row spacing, default 78x3), ``crab-square[:S]``
-(default 4), ``mixed``, ``icr-sweep``. Positions are in the odom frame with the
+(default 4), ``mixed``, ``icr-sweep[:I]`` (every wheel in turn, or only wheel I = 1..4,
+W1..W4 as DESIGN.md §1). Positions are in the odom frame with the
 robot starting at the origin facing +x; angles CCW.
 """
 
@@ -401,6 +402,7 @@ _NUMBER = r"(\d+(?:\.\d*)?|\.\d+)"
 _RECTANGLE = re.compile(rf"rectangle:{_NUMBER}x{_NUMBER}(?::{_NUMBER})?")
 _ORCHARD = re.compile(rf"orchard-loop(?::{_NUMBER}x{_NUMBER})?")
 _CRAB = re.compile(rf"crab-square(?::{_NUMBER})?")
+_ICR_SWEEP = re.compile(r"icr-sweep(?::(\d+))?")
 
 
 def parse_route(spec: str, speed_m_s: float = _DEFAULT_SPEED_M_S) -> Route:
@@ -419,14 +421,25 @@ def parse_route(spec: str, speed_m_s: float = _DEFAULT_SPEED_M_S) -> Route:
             return CrabSquareRoute(side, speed_m_s)
         if text == "mixed":
             return MixedRoute(speed_m_s)
-        if text == "icr-sweep":
-            return IcrSweepRoute()
+        if m := _ICR_SWEEP.fullmatch(text):
+            return _icr_sweep(m.group(1))
     except RouteSpecError as err:
         msg = f"route {spec!r}: {err}"
         raise RouteSpecError(msg) from None
     msg = (f"unknown route {spec!r}; expected rectangle:WxH[:R], orchard-loop[:LxS], "
-           f"crab-square[:S], mixed or icr-sweep")
+           f"crab-square[:S], mixed or icr-sweep[:I]")
     raise RouteSpecError(msg)
+
+
+def _icr_sweep(wheel: str | None) -> IcrSweepRoute:
+    """``icr-sweep`` sweeps every wheel axis in turn; ``icr-sweep:I`` only wheel I (1-4)."""
+    if wheel is None:
+        return IcrSweepRoute()
+    axes = _DEFAULT_WHEEL_AXES_M
+    if not 1 <= int(wheel) <= len(axes):
+        msg = f"icr-sweep wheel must be 1..{len(axes)} (W1..W4), got {wheel}"
+        raise RouteSpecError(msg)
+    return IcrSweepRoute(wheel_axes_m=(axes[int(wheel) - 1],))
 
 
 def is_scripted(route: Route) -> bool:

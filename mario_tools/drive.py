@@ -27,7 +27,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--world", choices=("flat", "orchard"), default=None,
                         help="world (default: orchard for orchard-loop, else flat)")
     parser.add_argument("--route", default=_DEFAULT_ROUTE,
-                        help="rectangle:WxH | orchard-loop | crab-square[:S] | mixed | icr-sweep")
+                        help="rectangle:WxH | orchard-loop | crab-square[:S] | mixed | "
+                             "icr-sweep[:I]")
     parser.add_argument("--speed", type=float, default=0.5, help="route speed, m/s")
     parser.add_argument("--seed", type=int, default=0, help="world and sensor-noise seed")
     parser.add_argument("--conditions", choices=("ideal", "field", "harsh"), default="ideal",
@@ -256,7 +257,8 @@ def run(args: argparse.Namespace) -> int:
     apply_to_current_process(launcher.domain_id, spec.discovery)
     from mario_tools.drive_monitor_node import DriveMonitor
 
-    monitor = DriveMonitor(record_path=args.record, icr=args.route == "icr-sweep",
+    icr_sweep = args.route.strip().lower().startswith("icr-sweep")
+    monitor = DriveMonitor(record_path=args.record, icr=icr_sweep,
                            avoidance=not args.no_singularity_avoidance)
     fault = None
     if getattr(args, "kill", None):
@@ -313,7 +315,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = summarise(record, monitor.wall_duration_s() or wall)
     extra = monitor.extra_figures(record)
-    if args.route != "icr-sweep":
+    if not icr_sweep:
         extra.pop("singularity", None)
     result.update(extra)
     result["route"] = args.route

@@ -167,3 +167,20 @@ def test_raised_cosine_is_monotone_and_bounded(a: float, b: float) -> None:
     assert 0.0 <= ra <= 1.0
     if a <= b:
         assert ra <= rb + 1e-15
+
+
+def test_icr_sweep_of_one_wheel_crosses_only_that_axis() -> None:
+    """``icr-sweep:2``: the thesis Fig 5.7 case, wheel W2 (front-left) alone, in 11 s."""
+    route = parse_route("icr-sweep:2")
+    assert isinstance(route, IcrSweepRoute)
+    assert route.wheel_axes_m == ((0.188, 0.188),)  # W2 of DESIGN.md §1
+    assert route.duration_s == pytest.approx(2 * 2.0 + 6.0 + 1.0)
+    _, cmd = _sample(route, dt=0.005)
+    turning = np.abs(cmd[:, 2]) > 1e-6
+    icr = np.column_stack((-cmd[turning, 1], cmd[turning, 0])) / cmd[turning, 2:3]
+    assert np.min(np.linalg.norm(icr - (0.188, 0.188), axis=1)) < 1e-3
+    for other in [(0.188, -0.188), (-0.188, 0.188), (-0.188, -0.188)]:
+        assert np.min(np.linalg.norm(icr - other, axis=1)) > 0.2
+    for bad in ("icr-sweep:0", "icr-sweep:5"):
+        with pytest.raises(RouteSpecError, match=re.escape("1..4")):
+            parse_route(bad)

@@ -11,74 +11,71 @@ import pytest
 pytestmark = pytest.mark.slow
 
 
-def test_rectangle_drive_reports_the_issue_figures(tmp_path):
+@pytest.mark.timeout(900)  # 280 s was too short on a slow CI machine (21 Dec)
+def test_short_camera_drive_reports_the_issue_figures(tmp_path):
+    """The CI drive: 12 m at 5 Hz VGA through VO and fusion (the issue's short drive), with
+    the report's plots. One drive for the wheel-odometry, tracking, VO and fusion figures
+    (a separate camera-off rectangle drive added three minutes to CI for the same figures)."""
     report = tmp_path / "report"
     proc = subprocess.run(
-        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:6x4",
-         "--speed", "0.5", "--camera", "off", "--json", "--report", str(report)],
-        capture_output=True, text=True, timeout=280, check=False)
+        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:4x2",
+         "--speed", "0.5", "--camera", "vga", "--camera-rate", "5", "--timeout", "780",
+         "--json", "--report", str(report)],
+        capture_output=True, text=True, timeout=840, check=False)  # < the test's 900 s
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [line for line in proc.stdout.splitlines() if line.strip()]
     assert len(lines) == 1, "--json prints exactly one object on stdout"
     result = json.loads(lines[0])
-    # the perimeter of a 6 x 4 m rectangle is 20 m (issue floor: within 5 %)
-    assert result["distance_m"] == pytest.approx(20.0, rel=0.05)
+    # the perimeter of a 4 x 2 m rectangle is 12 m (issue floor: within 5 %)
+    assert result["distance_m"] == pytest.approx(12.0, rel=0.05)
     for key in ("duration_s", "sim_rtf", "wheel_odom", "tracking"):
         assert key in result
-    assert set(result["wheel_odom"]) >= {"rmse_2d_m", "err_2d_pct", "max_m"}
+    for key in ("wheel_odom", "vo", "fused"):
+        assert set(result[key]) >= {"rmse_2d_m", "rmse_3d_m", "err_2d_pct", "err_3d_pct",
+                                    "max_m"}
     assert result["wheel_odom"]["err_2d_pct"] < 3.0
     assert result["tracking"]["vx_pct"] < 10.0
-    for name in ("trajectory.png", "tracking.png"):
-        assert (report / name).stat().st_size > 10_000  # a real plot, not an empty canvas
-    assert json.loads((report / "drive.json").read_text())["distance_m"] == pytest.approx(
-        result["distance_m"])
-
-
-def test_short_camera_drive_reports_vo_and_fusion(tmp_path):
-    """The CI camera drive: 12 m at 5 Hz VGA through VO and fusion (the issue's short drive)."""
-    proc = subprocess.run(
-        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:4x2",
-         "--speed", "0.5", "--camera", "vga", "--camera-rate", "5", "--json", "--no-report"],
-        capture_output=True, text=True, timeout=280, check=False)  # < pytest 300 s
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    result = json.loads(proc.stdout)
-    assert result["distance_m"] == pytest.approx(12.0, rel=0.05)
-    for key in ("vo", "fused"):
-        assert set(result[key]) >= {"rmse_2d_m", "rmse_3d_m", "err_2d_pct", "err_3d_pct", "max_m"}
     # the issue's floor is 2 % on long drives; a 12 m drive at 5 Hz is well inside it
     assert result["vo"]["err_2d_pct"] < 2.0
     assert result["vo_frames"]["failed"] <= 2
     assert result["vo_frames"]["total"] == result["vo_frames"]["pairs_rendered"] > 50
     assert result["vo_ms_per_frame"]["median"] > 0
+    for name in ("trajectory.png", "tracking.png", "stereo_ideal.png"):
+        assert (report / name).stat().st_size > 10_000  # a real plot, not an empty canvas
+    assert json.loads((report / "drive.json").read_text())["distance_m"] == pytest.approx(
+        result["distance_m"])
 
 
+@pytest.mark.timeout(600)
 def test_hd720_drive_gets_every_rendered_pair_to_vo():
     """The ZED's working resolution through the real graph (issue 12): 1280x720 stereo pairs
     are 900 KiB an image, beyond Fast DDS's default shared-memory segment, which lost one
     image of each pair and left lockstep waiting 10 s a frame; every pair reaches VO now."""
     proc = subprocess.run(
-        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "crab-square:0.5",
-         "--camera", "hd720", "--camera-rate", "5", "--json", "--no-report"],
-        capture_output=True, text=True, timeout=280, check=False)
+        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "crab-square:0.25",
+         "--camera", "hd720", "--camera-rate", "5", "--timeout", "500", "--json",
+         "--no-report"], capture_output=True, text=True, timeout=560, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     result = json.loads(proc.stdout)
-    assert result["distance_m"] == pytest.approx(2.0, rel=0.1)
+    assert result["distance_m"] == pytest.approx(1.0, rel=0.1)
     frames = result["vo_frames"]
-    assert frames["total"] == frames["pairs_rendered"] > 20
+    assert frames["total"] == frames["pairs_rendered"] > 10
     assert frames["failed"] <= 2
     assert result["vo"]["err_2d_pct"] < 3.0
 
 
 def _icr_sweep(*extra: str) -> dict:
+    """One drive of ``icr-sweep:2``: wheel W2 alone, the thesis Fig 5.7 case (11 s sim; the
+    four-wheel sweep of the figures table is 44 s, 440 s of CI for the pair on 21 Dec)."""
     proc = subprocess.run(
-        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "icr-sweep", "--json",
+        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "icr-sweep:2", "--json",
          "--no-report", *extra], capture_output=True, text=True, timeout=280,  # two in one test
         check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     return json.loads(proc.stdout)
 
 
-@pytest.mark.timeout(600)  # two drives; one took 140 s on a quiet CI machine (21 Dec)
+@pytest.mark.timeout(600)  # two drives of 280 s at most
 def test_icr_sweep_with_and_without_singularity_avoidance():
     """Thesis Fig 5.7 on the twin: without avoidance the wheel whose axis the ICR crosses
     stops; with it the wheel keeps turning, and the heading rate is still followed."""

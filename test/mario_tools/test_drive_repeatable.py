@@ -66,12 +66,13 @@ def test_spread_gives_median_min_max_beside_each_figure():
 
 
 @pytest.mark.slow
+@pytest.mark.timeout(600)  # two drives: 170 s on the 21 Dec CI machine, close to the 300 s
 def test_two_same_seed_drives_agree_to_a_tenth_of_a_percent():
     """`mario drive --repeat 2 --same-seed --json`: min and max of every figure agree."""
     proc = subprocess.run([sys.executable, "-m", "mario_tools.cli", "drive", "--route",
-                           "crab-square:1", "--seed", "3", "--repeat", "2", "--same-seed",
+                           "crab-square:0.75", "--seed", "3", "--repeat", "2", "--same-seed",
                            "--json", "--no-report"], capture_output=True, text=True,
-                          timeout=280, check=False)
+                          timeout=560, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     summary = json.loads(proc.stdout)
     assert summary["runs"] == 2 and summary["seeds"] == [3, 3]

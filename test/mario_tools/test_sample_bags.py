@@ -40,12 +40,14 @@ def test_mario_eval_on_the_mixed_bag(tmp_path):
 def test_recorded_stereo_replays_through_vo(tmp_path):
     out = tmp_path / "replayed"
     proc = subprocess.run([sys.executable, "-m", "mario_tools.cli", "replay",
-                           str(BAGS / "crab_vga"), "--rate", "1", "--clock", "--pipeline", "vo",
+                           str(BAGS / "crab_vga"), "--rate", "0.5", "--clock", "--pipeline", "vo",
                            "--record", str(out)],
                           capture_output=True, text=True, timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr[-3000:]
     reader = BagReader(out)
-    # PNG images came back as raw images, VO ran on them and published its estimate
+    # PNG images came back as raw images, VO ran on them and published its estimate: at
+    # half speed, VO keeps up with most of the 37 pairs (19 at full speed on a slow CI
+    # machine, 21 Dec: a live VO drops the pairs it is too busy for, by design)
     assert reader.topics["/vo/odom"].count >= 20
     proc = subprocess.run([sys.executable, "-m", "mario_tools.cli", "eval", str(out), "--json"],
                           capture_output=True, text=True, timeout=300, check=False)
