@@ -131,8 +131,12 @@ def test_unplugged_controllers_stop_themselves_on_their_serial_timeout(rig):
 def test_watchdog_stops_the_wheels_and_holds_the_steering(rig):
     driver = make_driver(rig)
     try:
-        drive(driver, 3)
-        last = time.monotonic()
+        drive(driver, 2)
+        driver.command(STEER, WHEEL)
+        # the watchdog counts from the command's arrival, not from the end of its cycle
+        # (a cycle of serial round trips took 16 ms on a loaded machine: 0.484 s measured)
+        last = driver.last_command_s
+        driver.cycle()
         goals = [s.last_goal_ticks for s in rig.servos.servos.values()]
         while time.monotonic() - last < 1.0:
             driver.cycle()
