@@ -255,9 +255,10 @@ def run(args: argparse.Namespace) -> int:
     from mario_tools.ros_env import apply_to_current_process
 
     apply_to_current_process(launcher.domain_id, spec.discovery)
+    from mario_teleop.routes import IcrSweepRoute, parse_route
     from mario_tools.drive_monitor_node import DriveMonitor
 
-    icr_sweep = args.route.strip().lower().startswith("icr-sweep")
+    icr_sweep = isinstance(parse_route(args.route, args.speed), IcrSweepRoute)
     monitor = DriveMonitor(record_path=args.record, icr=icr_sweep,
                            avoidance=not args.no_singularity_avoidance)
     fault = None
