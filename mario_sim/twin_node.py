@@ -153,6 +153,15 @@ class TwinNode(Node):
                     break
                 sub.callback(taken[0])
 
+    def matched_subscribers(self, topic: str) -> int:
+        """Subscriptions matched to the twin's own publisher of ``topic`` (else the graph's
+        count). The graph can list a reader before the writer has matched it; a best-effort
+        sample sent in between (the first stereo pair) is lost to that reader."""
+        for pub in self.publishers:
+            if pub.topic_name == topic:
+                return pub.get_subscription_count()
+        return self.count_subscribers(topic)
+
     def publish(self, out) -> None:
         """Publish what one tick produced."""
         t = out.time_s
@@ -239,8 +248,9 @@ def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None
 
     def ready() -> bool:
         return (node.count_publishers("/joint_commands") > 0 and
-                node.count_subscribers("/ground_truth/odom") >= node.wait_for_listeners and
-                all(node.count_subscribers(t) >= n for t, n in node.wait_for_subscribers.items()))
+                node.matched_subscribers("/ground_truth/odom") >= node.wait_for_listeners and
+                all(node.matched_subscribers(t) >= n
+                    for t, n in node.wait_for_subscribers.items()))
 
     while time.monotonic() < deadline and not ready():
         node._pub_clock.publish(Clock(clock=conv.time_to_stamp(0.0)))

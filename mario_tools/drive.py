@@ -116,8 +116,9 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
     o["twin.wait_for_subscribers"] = [f"/imu/data:{listeners}"]  # fusion
     if args.camera != "off":  # VO answers every frame before the twin goes on
         o["twin.lockstep_topics"] = [*o["twin.lockstep_topics"], "/vo/quality:0"]
-        o["twin.wait_for_subscribers"] += [f"/stereo/left/image_rect:{listeners}",
-                                           f"/stereo/right/camera_info:{listeners}"]
+        o["twin.wait_for_subscribers"] += [f"/stereo/{side}/{kind}:{listeners}"
+                                           for side in ("left", "right")
+                                           for kind in ("camera_info", "image_rect")]
     if world == "orchard":
         o.update(_orchard_for(args.route))
     if args.camera != "off" and args.report and not args.no_report:  # what VO saw, one pair

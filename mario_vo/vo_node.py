@@ -117,14 +117,17 @@ class StereoVoNode(Node):
         self._pub_odom = self.create_publisher(Odometry, "/vo/odom", _RELIABLE)
         self._pub_quality = self.create_publisher(DiagnosticStatus, "/vo/quality", _RELIABLE)
         sd = qos_profile_sensor_data
-        self.create_subscription(Image, "/stereo/left/image_rect",
-                                 lambda m: self._on_image("left", m), sd)
-        self.create_subscription(Image, "/stereo/right/image_rect",
-                                 lambda m: self._on_image("right", m), sd)
+        # camera_info first: the executor takes ready subscriptions in the order they were
+        # made, so a pair and its camera_info that arrive together meet the info already in
+        # (images first cost every drive its first pair: "camera_info missing")
         self.create_subscription(CameraInfo, "/stereo/left/camera_info",
                                  lambda m: self._info.__setitem__("left", m), sd)
         self.create_subscription(CameraInfo, "/stereo/right/camera_info",
                                  lambda m: self._info.__setitem__("right", m), sd)
+        self.create_subscription(Image, "/stereo/left/image_rect",
+                                 lambda m: self._on_image("left", m), sd)
+        self.create_subscription(Image, "/stereo/right/image_rect",
+                                 lambda m: self._on_image("right", m), sd)
         mount = ", ".join(f"{v:g}" for v in _plain(self.get_parameter("camera_in_base").value))
         self.get_logger().info(f"stereo VO ready: camera_in_base [{mount}], "
                                f"{self.params.ransac_iters} RANSAC draws, half resolution "
