@@ -126,7 +126,9 @@ class RouteNode(Node):
             return
         now = self._now_s()
         if self.done_at_s is not None:
-            self._pub.publish(twist_to_msg(ZERO_TWIST))
+            # stamped too: a lockstep twin waits for this stream every tick, and a silent
+            # linger held every drive 10 s (a lapse) at its end
+            self._publish(ZERO_TWIST)
             if now - self.done_at_s >= _LINGER_S:
                 self.finished = True
             return
