@@ -272,8 +272,13 @@ class DriveMonitor:
                          self.vo_quality)
             # pairs_rendered: what the twin published; total < pairs_rendered means pairs
             # were lost on the way to VO (or VO skipped them)
+            answered = {round(int(q["stamp_ns"]) * 1e-9, 6) for q in self.vo_quality
+                        if str(q.get("stamp_ns", "")).isdigit()}
+            unanswered = sorted(t for t in self.pair_stamps if round(t, 6) not in answered)
             out["vo_frames"] = {"total": len(self.vo_quality), "failed": failed,
-                                "pairs_rendered": len(self.pair_stamps)}
+                                "pairs_rendered": len(self.pair_stamps),
+                                # sim time of the first few pairs VO never answered
+                                "unanswered_s": unanswered[:5]}
         if self.joint_cmd:
             from mario_tools.singularity_figures import singularity_figures
 

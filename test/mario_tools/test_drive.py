@@ -59,7 +59,8 @@ def test_hd720_drive_gets_every_rendered_pair_to_vo():
     result = json.loads(proc.stdout)
     assert result["distance_m"] == pytest.approx(1.0, rel=0.1)
     frames = result["vo_frames"]
-    assert frames["total"] == frames["pairs_rendered"] > 10
+    assert frames["total"] == frames["pairs_rendered"] > 10, frames
+    assert frames["unanswered_s"] == []
     assert frames["failed"] <= 2
     assert result["vo"]["err_2d_pct"] < 3.0
 
