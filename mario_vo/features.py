@@ -111,8 +111,10 @@ def detect(img: NDArray[np.uint8], nms_n: int, nms_tau: float,
     du_c, dv_c = _subpixel(corner, cr, cc)
     sub_u = np.concatenate([du_b, du_c])
     sub_v = np.concatenate([dv_b, dv_c])
-    du_img, dv_img = sobel_images(work)
-    desc = kernels.descriptors(du_img, dv_img, rows, cols, _OFFSETS)
+    # the descriptor samples of sobel_images(work), scaled only where they are sampled
+    desc = kernels.sobel_descriptors(cv2.Sobel(work, cv2.CV_16S, 1, 0, ksize=5),
+                                     cv2.Sobel(work, cv2.CV_16S, 0, 1, ksize=5), rows, cols,
+                                     _OFFSETS)
     if half_resolution:
         # pyrDown keeps the even full-resolution pixels: half (i) is full (2 i)
         uv = np.stack([2.0 * (cols + sub_u), 2.0 * (rows + sub_v)], axis=1)

@@ -347,6 +347,27 @@ def descriptors(du: NDArray[np.int16], dv: NDArray[np.int16], rows: NDArray[np.i
 
 
 @njit(cache=True, nogil=True)
+def sobel_descriptors(du_raw: NDArray[np.int16], dv_raw: NDArray[np.int16],
+                      rows: NDArray[np.int64], cols: NDArray[np.int64],
+                      offsets: NDArray[np.int64]) -> NDArray[np.int16]:
+    """:func:`descriptors` of features.sobel_images's scaled responses, taking the raw 5x5
+    Sobel images and scaling only the sampled pixels (floor(x / 16) clipped to int8's range):
+    the whole-image floor division, clip and cast were a third of the features stage."""
+    n = rows.shape[0]
+    k = offsets.shape[0]
+    out = np.empty((n, 2 * k), np.int16)
+    for i in range(n):
+        r = rows[i]
+        c = cols[i]
+        for j in range(k):
+            a = np.int64(du_raw[r + offsets[j, 1], c + offsets[j, 0]]) // 16
+            b = np.int64(dv_raw[r + offsets[j, 1], c + offsets[j, 0]]) // 16
+            out[i, j] = min(max(a, -128), 127)
+            out[i, k + j] = min(max(b, -128), 127)
+    return out
+
+
+@njit(cache=True, nogil=True)
 def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
                   src_idx: NDArray[np.int64], lo_u: NDArray[np.int64], hi_u: NDArray[np.int64],
                   lo_v: NDArray[np.int64], hi_v: NDArray[np.int64], keys: NDArray[np.int64],
@@ -411,6 +432,47 @@ def match_windows(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
                     bj = j
         out[i] = bj
     return out
+
+
+@njit(cache=True, nogil=True)
+def match_windows_grid(src_desc: NDArray[np.int16], src_cls: NDArray[np.int64],
+                       src_idx: NDArray[np.int64], lo_u: NDArray[np.int64],
+                       hi_u: NDArray[np.int64], lo_v: NDArray[np.int64], hi_v: NDArray[np.int64],
+                       cand: NDArray[np.int64], dst_uv: NDArray[np.int64],
+                       dst_cls: NDArray[np.int64], dst_desc: NDArray[np.int16], cell_w: int,
+                       cell_h: int) -> NDArray[np.int64]:
+    """:func:`match_windows` with the destination table built here: each candidate's key
+    (class * nrows + row cell) * ncols + column cell, put in key order by a counting sort,
+    which keeps equal keys in candidate order as the stable argsort it replaces did (the
+    numpy set-up was half of the matching stage's time at VGA)."""
+    nc = cand.shape[0]
+    max_u = 0
+    max_v = 0
+    for q in range(nc):
+        max_u = max(max_u, dst_uv[cand[q], 0])
+        max_v = max(max_v, dst_uv[cand[q], 1])
+    ncols = max_u // cell_w + 2
+    nrows = max_v // cell_h + 2
+    key = np.empty(nc, np.int64)
+    top = 0
+    for q in range(nc):
+        j = cand[q]
+        key[q] = (dst_cls[j] * nrows + dst_uv[j, 1] // cell_h) * ncols + dst_uv[j, 0] // cell_w
+        top = max(top, key[q])
+    count = np.zeros(top + 2, np.int64)
+    for q in range(nc):
+        count[key[q] + 1] += 1
+    for k in range(1, top + 2):
+        count[k] += count[k - 1]
+    keys = np.empty(nc, np.int64)
+    sorted_dst = np.empty(nc, np.int64)
+    for q in range(nc):
+        pos = count[key[q]]
+        count[key[q]] = pos + 1
+        keys[pos] = key[q]
+        sorted_dst[pos] = cand[q]
+    return match_windows(src_desc, src_cls, src_idx, lo_u, hi_u, lo_v, hi_v, keys, sorted_dst,
+                         dst_uv, dst_desc, nrows, ncols, cell_w, cell_h)
 
 
 @njit(cache=True, nogil=True)
@@ -771,6 +833,29 @@ def _solve6(M: NDArray[np.float64], x: NDArray[np.float64]) -> tuple[NDArray[np.
 
 
 @njit(cache=True, nogil=True)
+def inlier_mask(f: float, cu: float, cv: float, base: float, X: NDArray[np.float64],
+                obs: NDArray[np.float64], R: NDArray[np.float64], t: NDArray[np.float64],
+                thr2: float) -> NDArray[np.bool_]:
+    """Points X (n, 3) whose summed squared (u_l, v_l, u_r, v_r) residual after (R, t) is
+    below thr2, px^2; a point at or behind z = 1 mm never is (motion._residual_sq < thr2,
+    without its (1, n, 4) temporaries)."""
+    n = X.shape[0]
+    out = np.zeros(n, np.bool_)
+    for i in range(n):
+        px = R[0, 0] * X[i, 0] + R[0, 1] * X[i, 1] + R[0, 2] * X[i, 2] + t[0]
+        py = R[1, 0] * X[i, 0] + R[1, 1] * X[i, 1] + R[1, 2] * X[i, 2] + t[1]
+        pz = R[2, 0] * X[i, 0] + R[2, 1] * X[i, 1] + R[2, 2] * X[i, 2] + t[2]
+        if pz <= _MIN_Z_M:
+            continue
+        d0 = obs[i, 0] - (f * px / pz + cu)
+        d1 = obs[i, 1] - (f * py / pz + cv)
+        d2 = obs[i, 2] - (f * (px - base) / pz + cu)
+        d3 = obs[i, 3] - (f * py / pz + cv)
+        out[i] = d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 < thr2
+    return out
+
+
+@njit(cache=True, nogil=True)
 def gauss_newton_one(f: float, cu: float, cv: float, base: float, X: NDArray[np.float64],
                      obs: NDArray[np.float64], w: NDArray[np.float64], R0: NDArray[np.float64],
                      t0: NDArray[np.float64], iters: int
@@ -918,11 +1003,14 @@ def warm_up() -> None:
     rows, cols, _ = nms(resp, 2, 10.0, 8)
     offs = np.zeros((2, 2), np.int64)
     desc = descriptors(img.astype(np.int16), img.astype(np.int16), rows, cols, offs)
+    sobel_descriptors(img.astype(np.int16), img.astype(np.int16), rows, cols, offs)
     idx = np.arange(len(rows), dtype=np.int64)
     uv = np.stack([cols, rows], axis=1)
     z = np.zeros(len(rows), np.int64)
     match_windows(desc, z, idx, uv[:, 0] - 2, uv[:, 0] + 2, uv[:, 1] - 2, uv[:, 1] + 2,
                   np.sort(z), idx, uv, desc, 2, 2, 8, 8)
+    match_windows_grid(desc, z, idx, uv[:, 0] - 2, uv[:, 0] + 2, uv[:, 1] - 2, uv[:, 1] + 2,
+                       idx, uv, z, desc, 8, 8)
     subpixel(resp, rows, cols)
     fl = np.linspace(-1.0, 1.0, len(rows))
     gk = rows // 8
@@ -934,6 +1022,7 @@ def warm_up() -> None:
     draws = np.array([[0, 1, 2]], np.int64)
     ransac_hypotheses(500.0, 300.0, 200.0, 0.12, X, obs, np.ones(3), draws,
                       np.eye(3)[None].copy(), np.zeros((1, 3)), 2, 4.0)
+    inlier_mask(500.0, 300.0, 200.0, 0.12, X, obs, np.eye(3), np.zeros(3), 4.0)
     from mario_vo.window import warm_up as warm_up_window
 
     warm_up_window()

@@ -49,18 +49,11 @@ def match_windows(src: Features, src_idx: IntArray, dst: Features,
     cand = np.arange(len(dst), dtype=np.int64) if dst_idx is None else dst_idx
     if len(cand) == 0:
         return out
-    d_uv = dst.grid_uv[cand]
-    ncols = int(d_uv[:, 0].max()) // cell_w + 2
-    nrows = int(d_uv[:, 1].max()) // cell_h + 2
-    d_key = (dst.cls[cand] * nrows + d_uv[:, 1] // cell_h) * ncols + d_uv[:, 0] // cell_w
-    order = np.argsort(d_key, kind="stable")
-    keys = d_key[order]
-    sorted_dst = cand[order]
-    return kernels.match_windows(src.desc, src.cls, np.ascontiguousarray(src_idx, np.int64),
-                                 *(np.ascontiguousarray(x, np.int64)
-                                   for x in (lo_u, hi_u, lo_v, hi_v)),
-                                 np.ascontiguousarray(keys), np.ascontiguousarray(sorted_dst),
-                                 dst.grid_uv, dst.desc, nrows, ncols, cell_w, cell_h)
+    c = np.ascontiguousarray
+    return kernels.match_windows_grid(src.desc, src.cls, c(src_idx, np.int64), c(lo_u, np.int64),
+                                      c(hi_u, np.int64), c(lo_v, np.int64), c(hi_v, np.int64),
+                                      c(cand, np.int64), dst.grid_uv, dst.cls, dst.desc,
+                                      cell_w, cell_h)
 
 
 def stereo_windows(src: Features, src_idx: IntArray, max_disp: int, tol: int,

@@ -147,12 +147,13 @@ def estimate_motion(cam: StereoCamera, X_prev: Array, obs_cur: Array, *, ransac_
     if counts[best] < min_inliers:
         return fail
     Rb, tb = R[best:best + 1], t[best:best + 1]
-    inl = _residual_sq(cam, Rb, tb, X_prev, obs_cur)[0] < thr2
+    intrinsics = (cam.f_px, cam.cu_px, cam.cv_px, cam.baseline_m)
+    inl = kernels.inlier_mask(*intrinsics, X_c, obs_c, Rb[0], tb[0], thr2)
     for _ in range(2):
-        R1, t1 = kernels.gauss_newton_one(cam.f_px, cam.cu_px, cam.cv_px, cam.baseline_m,
-                                          X_c[inl], obs_c[inl], w[inl], Rb[0], tb[0], gn_iters)
+        R1, t1 = kernels.gauss_newton_one(*intrinsics, X_c[inl], obs_c[inl], w[inl], Rb[0],
+                                          tb[0], gn_iters)
         Rb, tb = R1[None], t1[None]
-        inl_new = _residual_sq(cam, Rb, tb, X_prev, obs_cur)[0] < thr2
+        inl_new = kernels.inlier_mask(*intrinsics, X_c, obs_c, R1, t1, thr2)
         if inl_new.sum() < min_inliers:
             break
         same = np.array_equal(inl_new, inl)

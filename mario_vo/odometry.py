@@ -153,8 +153,8 @@ class StereoOdometry:
                            nl, nr)
 
     def _bad_image(self, img: NDArray[np.uint8], side: str) -> str | None:
-        sample = img[::4, ::4]
-        std = float(sample.std())
+        sample = np.ascontiguousarray(img[::4, ::4])
+        std = float(cv2.meanStdDev(sample)[1][0, 0])  # numpy's std took 4x as long
         if std < self.params.blank_std:
             kind = "black" if float(sample.mean()) < self.params.black_mean else "blank"
             return f"{kind} {side} image (grey std {std:.2f} < {self.params.blank_std})"

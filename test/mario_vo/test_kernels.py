@@ -220,6 +220,52 @@ def test_match_windows_matches_brute_force() -> None:
         np.testing.assert_array_equal(got, want)
 
 
+def test_sobel_descriptors_equal_the_descriptors_of_the_scaled_sobel_images() -> None:
+    """Scaling only the sampled pixels gives what scaling the whole image gave: floor(x / 16)
+    clipped to int8's range (negative responses and saturation included)."""
+    import cv2
+
+    from mario_vo.features import _OFFSETS, BORDER_PX, sobel_images
+
+    rng = np.random.default_rng(3)
+    img = rng.integers(0, 256, (60, 90)).astype(np.uint8)
+    img[20:40, 30:60] = 255  # a hard edge: responses beyond +-127 * 16 saturate
+    rows = rng.integers(BORDER_PX, 60 - BORDER_PX, 200).astype(np.int64)
+    cols = rng.integers(BORDER_PX, 90 - BORDER_PX, 200).astype(np.int64)
+    du, dv = sobel_images(img)
+    want = kernels.descriptors(du, dv, rows, cols, _OFFSETS)
+    got = kernels.sobel_descriptors(cv2.Sobel(img, cv2.CV_16S, 1, 0, ksize=5),
+                                    cv2.Sobel(img, cv2.CV_16S, 0, 1, ksize=5), rows, cols,
+                                    _OFFSETS)
+    assert got.dtype == want.dtype == np.int16
+    assert (want == 127).any() and (want == -128).any() and (want < 0).mean() > 0.3
+    np.testing.assert_array_equal(got, want)
+
+
+def test_inlier_mask_matches_the_numpy_residual() -> None:
+    """The compiled inlier test against motion._residual_sq: the same points pass, points
+    behind the camera never do, on random motions and thresholds near typical residuals."""
+    from mario_vo.camera import StereoCamera
+    from mario_vo.geometry import so3_exp
+    from mario_vo.motion import _predict, _residual_sq
+
+    cam = StereoCamera.zed_vga()
+    rng = np.random.default_rng(11)
+    for _ in range(20):
+        X = np.column_stack([rng.uniform(-4, 4, 400), rng.uniform(-2, 2, 400),
+                             rng.uniform(-1, 20, 400)])       # some behind the camera
+        R = so3_exp(rng.normal(0, 0.05, (1, 3)))
+        t = rng.normal(0, 0.2, (1, 3))
+        obs = _predict(cam, R, t, X[None])[1][0] + rng.normal(0, 1.5, (400, 4))
+        thr2 = float(rng.uniform(4, 16))
+        want = _residual_sq(cam, R, t, X, obs)[0] < thr2
+        got = kernels.inlier_mask(cam.f_px, cam.cu_px, cam.cv_px, cam.baseline_m, X, obs,
+                                  np.ascontiguousarray(R[0]), np.ascontiguousarray(t[0]), thr2)
+        behind = (X @ R[0].T + t[0])[:, 2] <= 1e-3
+        assert behind.any() and 50 < want.sum() < 350 and not got[behind].any()
+        np.testing.assert_array_equal(got, want)
+
+
 def test_subpixel_matches_the_numpy_expressions() -> None:
     rng = np.random.default_rng(3)
     resp = np.round(rng.normal(0, 40, (50, 60))).astype(np.float32)
