@@ -351,19 +351,26 @@ def sobel_descriptors(du_raw: NDArray[np.int16], dv_raw: NDArray[np.int16],
                       rows: NDArray[np.int64], cols: NDArray[np.int64],
                       offsets: NDArray[np.int64]) -> NDArray[np.int16]:
     """:func:`descriptors` of features.sobel_images's scaled responses, taking the raw 5x5
-    Sobel images and scaling only the sampled pixels (floor(x / 16) clipped to int8's range):
-    the whole-image floor division, clip and cast were a third of the features stage."""
+    Sobel images and scaling only the sampled pixels (floor(x / 16), an arithmetic shift,
+    clipped to int8's range): the whole-image floor division, clip and cast were a third of
+    the features stage. Samples are read through flat offsets (the 2-D reads were most of
+    this kernel's time)."""
     n = rows.shape[0]
     k = offsets.shape[0]
+    w = du_raw.shape[1]
+    du = du_raw.ravel()
+    dv = dv_raw.ravel()
+    flat = np.empty(k, np.int64)
+    for j in range(k):
+        flat[j] = offsets[j, 1] * w + offsets[j, 0]
     out = np.empty((n, 2 * k), np.int16)
     for i in range(n):
-        r = rows[i]
-        c = cols[i]
+        base = rows[i] * w + cols[i]
         for j in range(k):
-            a = np.int64(du_raw[r + offsets[j, 1], c + offsets[j, 0]]) // 16
-            b = np.int64(dv_raw[r + offsets[j, 1], c + offsets[j, 0]]) // 16
-            out[i, j] = min(max(a, -128), 127)
-            out[i, k + j] = min(max(b, -128), 127)
+            a = np.int32(du[base + flat[j]]) >> 4
+            b = np.int32(dv[base + flat[j]]) >> 4
+            out[i, j] = np.int16(min(max(a, -128), 127))
+            out[i, k + j] = np.int16(min(max(b, -128), 127))
     return out
 
 
