@@ -576,182 +576,235 @@ def _bilinear(img: NDArray[np.uint8], u: float, v: float) -> float:
 
 
 @njit(cache=True, nogil=True)
-def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArray[np.uint8],
-           dst_uv: NDArray[np.float64], half: int, search: int, lk_steps: int,
-           subpixel: bool) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+def _source_patch(src_img: NDArray[np.uint8], su: int, sv: int, half: int,
+                  src: NDArray[np.float64], gu: NDArray[np.float64], gv: NDArray[np.float64]
+                  ) -> tuple[float, float, float, float]:
+    """The zero-mean source patch into src and its zero-mean central-difference gradients into
+    gu, gv; returns the Lucas-Kanade normal matrix (aa, bb, cc) and its determinant."""
+    side = 2 * half + 1
+    npx = side * side
+    mean = 0.0
+    for a in range(side):
+        for b in range(side):
+            x = float(src_img[sv - half + a, su - half + b])
+            src[a * side + b] = x
+            mean += x
+    mean /= npx
+    for k in range(npx):
+        src[k] -= mean
+    mgu = 0.0
+    mgv = 0.0
+    for a in range(side):
+        for b in range(side):
+            r = sv - half + a
+            c = su - half + b
+            g1 = 0.5 * (float(src_img[r, c + 1]) - float(src_img[r, c - 1]))
+            g2 = 0.5 * (float(src_img[r + 1, c]) - float(src_img[r - 1, c]))
+            gu[a * side + b] = g1
+            gv[a * side + b] = g2
+            mgu += g1
+            mgv += g2
+    mgu /= npx
+    mgv /= npx
+    aa = 0.0
+    bb = 0.0
+    cc = 0.0
+    for k in range(npx):
+        gu[k] -= mgu
+        gv[k] -= mgv
+        aa += gu[k] * gu[k]
+        bb += gu[k] * gv[k]
+        cc += gv[k] * gv[k]
+    return aa, bb, cc, aa * cc - bb * bb
+
+
+@njit(cache=True, nogil=True)
+def _refine_view(src: NDArray[np.float64], gu: NDArray[np.float64], gv: NDArray[np.float64],
+                 aa: float, bb: float, cc: float, det: float, dst_img: NDArray[np.uint8],
+                 du_i: int, dv_i: int, half: int, search: int, lk_steps: int, subpixel: bool,
+                 reg: NDArray[np.float64], row_w: NDArray[np.float64],
+                 row_ww: NDArray[np.float64], acc: NDArray[np.float64],
+                 cost: NDArray[np.float64], t: NDArray[np.float64]
+                 ) -> tuple[bool, float, float]:
+    """One destination of one source patch (:func:`refine`): (ok, u, v)."""
+    side = 2 * half + 1
+    npx = side * side
+    ns = 2 * search + 1
+    span = side + ns - 1
+    r0 = dv_i - search - half
+    c0 = du_i - search - half
+    for a in range(span):
+        for b in range(span):
+            reg[a, b] = float(dst_img[r0 + a, c0 + b])
+    # sum and sum of squares of each shifted window: integers far below 2^53, so box
+    # sums give the very same doubles as the per-pixel loops did
+    for a in range(span):
+        for sx in range(ns):
+            t1 = 0.0
+            t2 = 0.0
+            for b in range(side):
+                x = reg[a, sx + b]
+                t1 += x
+                t2 += x * x
+            row_w[a, sx] = t1
+            row_ww[a, sx] = t2
+    for sy in range(ns):
+        # the cross term is not exact: each shift's sum keeps the (a, b) order, the
+        # shifts only run side by side
+        if ns == 7:
+            # the default +-3 search: seven independent sums in registers
+            q0 = q1 = q2 = q3 = q4 = q5 = q6 = 0.0
+            for a in range(side):
+                ra = reg[sy + a]
+                for b in range(side):
+                    wv = src[a * side + b]
+                    q0 += ra[b] * wv
+                    q1 += ra[b + 1] * wv
+                    q2 += ra[b + 2] * wv
+                    q3 += ra[b + 3] * wv
+                    q4 += ra[b + 4] * wv
+                    q5 += ra[b + 5] * wv
+                    q6 += ra[b + 6] * wv
+            acc[0] = q0
+            acc[1] = q1
+            acc[2] = q2
+            acc[3] = q3
+            acc[4] = q4
+            acc[5] = q5
+            acc[6] = q6
+        else:
+            for sx in range(ns):
+                acc[sx] = 0.0
+            for a in range(side):
+                ra = reg[sy + a]
+                for b in range(side):
+                    wv = src[a * side + b]
+                    for sx in range(ns):
+                        acc[sx] += ra[sx + b] * wv
+        for sx in range(ns):
+            s_w = 0.0
+            s_ww = 0.0
+            for a in range(side):
+                s_w += row_w[sy + a, sx]
+                s_ww += row_ww[sy + a, sx]
+            cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * acc[sx]
+    bv = 0
+    bu = 0
+    bc = cost[0, 0]
+    for sy in range(ns):
+        for sx in range(ns):
+            if cost[sy, sx] < bc:
+                bc = cost[sy, sx]
+                bv = sy
+                bu = sx
+    if bu == 0 or bu == ns - 1 or bv == 0 or bv == ns - 1:
+        return False, 0.0, 0.0
+    c0_ = cost[bv, bu]
+    cl = cost[bv, bu - 1]
+    cr = cost[bv, bu + 1]
+    ct = cost[bv - 1, bu]
+    cb = cost[bv + 1, bu]
+    den_u = cl - 2 * c0_ + cr
+    den_v = ct - 2 * c0_ + cb
+    off_u = 0.0
+    off_v = 0.0
+    if subpixel:
+        if den_u > 1e-6:
+            off_u = min(max(0.5 * (cl - cr) / den_u, -0.5), 0.5)
+        if den_v > 1e-6:
+            off_v = min(max(0.5 * (ct - cb) / den_v, -0.5), 0.5)
+    pu = du_i + (bu - search) + off_u
+    pv = dv_i + (bv - search) + off_v
+    if subpixel and lk_steps > 0 and det > 1e-6 * max(aa * cc, 1e-12):
+        for _ in range(lk_steps):
+            tm = 0.0
+            for a in range(side):
+                for b in range(side):
+                    x = _bilinear(dst_img, pu + (b - half), pv + (a - half))
+                    t[a * side + b] = x
+                    tm += x
+            tm /= npx
+            eu = 0.0
+            ev = 0.0
+            for k in range(npx):
+                r = src[k] - (t[k] - tm)
+                eu += gu[k] * r
+                ev += gv[k] * r
+            st_u = (cc * eu - bb * ev) / det
+            st_v = (aa * ev - bb * eu) / det
+            if (math.isfinite(st_u) and math.isfinite(st_v) and abs(st_u) < 1.0
+                    and abs(st_v) < 1.0):
+                pu += st_u
+                pv += st_v
+    return True, pu, pv
+
+
+@njit(cache=True, nogil=True)
+def refine_views(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64],
+                 dst_imgs: tuple[NDArray[np.uint8], ...], dst_uvs: tuple[NDArray[np.float64], ...],
+                 half: int, search: int, lk_steps: int, subpixel: bool
+                 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
     """Zero-mean SSD of the (2 half + 1)^2 source patch over +-search integer shifts, parabola
-    vertex, then lk_steps Lucas-Kanade steps with the source patch's gradients (refine.py)."""
+    vertex, then lk_steps Lucas-Kanade steps with the source patch's gradients (refine.py),
+    in every destination image: the source patch and its gradients are computed once per
+    match for all of them. dst_uvs[v] (m, 2) px in dst_imgs[v]; returns (V, m, 2) positions
+    and (V, m) ok flags."""
     m = src_uv.shape[0]
-    out = dst_uv.copy()
-    ok = np.zeros(m, np.bool_)
-    h, w = dst_img.shape
+    nv = len(dst_imgs)
+    out = np.empty((nv, m, 2))
+    ok = np.zeros((nv, m), np.bool_)
+    for v in range(nv):
+        out[v] = dst_uvs[v]
     hs, ws = src_img.shape
     margin = half + search + 2 * lk_steps + 2
     side = 2 * half + 1
     npx = side * side
     ns = 2 * search + 1
+    span = side + ns - 1
     src = np.empty(npx)
+    gu = np.empty(npx)
+    gv = np.empty(npx)
+    t = np.empty(npx)
     cost = np.empty((ns, ns))
     # the destination's search region as floats, and its per-shift window sums
-    span = side + ns - 1
     reg = np.empty((span, span))
     row_w = np.empty((span, ns))
     row_ww = np.empty((span, ns))
     acc = np.empty(ns)
-    gu = np.empty(npx)
-    gv = np.empty(npx)
     for i in range(m):
-        du_i = int(np.rint(dst_uv[i, 0]))
-        dv_i = int(np.rint(dst_uv[i, 1]))
         su = src_uv[i, 0]
         sv = src_uv[i, 1]
-        if not (margin <= du_i < w - margin and margin <= dv_i < h - margin
-                and margin <= su < ws - margin and margin <= sv < hs - margin):
+        if not (margin <= su < ws - margin and margin <= sv < hs - margin):
             continue
-        mean = 0.0
-        for a in range(side):
-            for b in range(side):
-                x = float(src_img[sv - half + a, su - half + b])
-                src[a * side + b] = x
-                mean += x
-        mean /= npx
-        for k in range(npx):
-            src[k] -= mean
-        r0 = dv_i - search - half
-        c0 = du_i - search - half
-        for a in range(span):
-            for b in range(span):
-                reg[a, b] = float(dst_img[r0 + a, c0 + b])
-        # sum and sum of squares of each shifted window: integers far below 2^53, so box
-        # sums give the very same doubles as the per-pixel loops did
-        for a in range(span):
-            for sx in range(ns):
-                t1 = 0.0
-                t2 = 0.0
-                for b in range(side):
-                    x = reg[a, sx + b]
-                    t1 += x
-                    t2 += x * x
-                row_w[a, sx] = t1
-                row_ww[a, sx] = t2
-        for sy in range(ns):
-            # the cross term is not exact: each shift's sum keeps the (a, b) order, the
-            # shifts only run side by side
-            if ns == 7:
-                # the default +-3 search: seven independent sums in registers
-                q0 = q1 = q2 = q3 = q4 = q5 = q6 = 0.0
-                for a in range(side):
-                    ra = reg[sy + a]
-                    for b in range(side):
-                        wv = src[a * side + b]
-                        q0 += ra[b] * wv
-                        q1 += ra[b + 1] * wv
-                        q2 += ra[b + 2] * wv
-                        q3 += ra[b + 3] * wv
-                        q4 += ra[b + 4] * wv
-                        q5 += ra[b + 5] * wv
-                        q6 += ra[b + 6] * wv
-                acc[0] = q0
-                acc[1] = q1
-                acc[2] = q2
-                acc[3] = q3
-                acc[4] = q4
-                acc[5] = q5
-                acc[6] = q6
-            else:
-                for sx in range(ns):
-                    acc[sx] = 0.0
-                for a in range(side):
-                    ra = reg[sy + a]
-                    for b in range(side):
-                        wv = src[a * side + b]
-                        for sx in range(ns):
-                            acc[sx] += ra[sx + b] * wv
-            for sx in range(ns):
-                s_w = 0.0
-                s_ww = 0.0
-                for a in range(side):
-                    s_w += row_w[sy + a, sx]
-                    s_ww += row_ww[sy + a, sx]
-                cost[sy, sx] = s_ww - s_w * s_w / npx - 2.0 * acc[sx]
-        bv = 0
-        bu = 0
-        bc = cost[0, 0]
-        for sy in range(ns):
-            for sx in range(ns):
-                if cost[sy, sx] < bc:
-                    bc = cost[sy, sx]
-                    bv = sy
-                    bu = sx
-        if bu == 0 or bu == ns - 1 or bv == 0 or bv == ns - 1:
-            continue
-        c0_ = cost[bv, bu]
-        cl = cost[bv, bu - 1]
-        cr = cost[bv, bu + 1]
-        ct = cost[bv - 1, bu]
-        cb = cost[bv + 1, bu]
-        den_u = cl - 2 * c0_ + cr
-        den_v = ct - 2 * c0_ + cb
-        off_u = 0.0
-        off_v = 0.0
-        if subpixel:
-            if den_u > 1e-6:
-                off_u = min(max(0.5 * (cl - cr) / den_u, -0.5), 0.5)
-            if den_v > 1e-6:
-                off_v = min(max(0.5 * (ct - cb) / den_v, -0.5), 0.5)
-        pu = du_i + (bu - search) + off_u
-        pv = dv_i + (bv - search) + off_v
-        ok[i] = True
-        if subpixel and lk_steps > 0:
-            mgu = 0.0
-            mgv = 0.0
-            for a in range(side):
-                for b in range(side):
-                    r = sv - half + a
-                    c = su - half + b
-                    g1 = 0.5 * (float(src_img[r, c + 1]) - float(src_img[r, c - 1]))
-                    g2 = 0.5 * (float(src_img[r + 1, c]) - float(src_img[r - 1, c]))
-                    gu[a * side + b] = g1
-                    gv[a * side + b] = g2
-                    mgu += g1
-                    mgv += g2
-            mgu /= npx
-            mgv /= npx
-            aa = 0.0
-            bb = 0.0
-            cc = 0.0
-            for k in range(npx):
-                gu[k] -= mgu
-                gv[k] -= mgv
-                aa += gu[k] * gu[k]
-                bb += gu[k] * gv[k]
-                cc += gv[k] * gv[k]
-            det = aa * cc - bb * bb
-            if det > 1e-6 * max(aa * cc, 1e-12):
-                for _ in range(lk_steps):
-                    tm = 0.0
-                    t = src.copy()
-                    for a in range(side):
-                        for b in range(side):
-                            x = _bilinear(dst_img, pu + (b - half), pv + (a - half))
-                            t[a * side + b] = x
-                            tm += x
-                    tm /= npx
-                    eu = 0.0
-                    ev = 0.0
-                    for k in range(npx):
-                        r = src[k] - (t[k] - tm)
-                        eu += gu[k] * r
-                        ev += gv[k] * r
-                    st_u = (cc * eu - bb * ev) / det
-                    st_v = (aa * ev - bb * eu) / det
-                    if (math.isfinite(st_u) and math.isfinite(st_v) and abs(st_u) < 1.0
-                            and abs(st_v) < 1.0):
-                        pu += st_u
-                        pv += st_v
-        out[i, 0] = pu
-        out[i, 1] = pv
+        patch = False
+        aa = bb = cc = det = 0.0
+        for v in range(nv):
+            h, w = dst_imgs[v].shape
+            du_i = int(np.rint(dst_uvs[v][i, 0]))
+            dv_i = int(np.rint(dst_uvs[v][i, 1]))
+            if not (margin <= du_i < w - margin and margin <= dv_i < h - margin):
+                continue
+            if not patch:
+                aa, bb, cc, det = _source_patch(src_img, su, sv, half, src, gu, gv)
+                patch = True
+            good, pu, pv = _refine_view(src, gu, gv, aa, bb, cc, det, dst_imgs[v], du_i, dv_i,
+                                        half, search, lk_steps, subpixel, reg, row_w, row_ww,
+                                        acc, cost, t)
+            if good:
+                ok[v, i] = True
+                out[v, i, 0] = pu
+                out[v, i, 1] = pv
     return out, ok
+
+
+@njit(cache=True, nogil=True)
+def refine(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64], dst_img: NDArray[np.uint8],
+           dst_uv: NDArray[np.float64], half: int, search: int, lk_steps: int,
+           subpixel: bool) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """:func:`refine_views` into one destination image."""
+    out, ok = refine_views(src_img, src_uv, (dst_img,), (dst_uv,), half, search, lk_steps,
+                           subpixel)
+    return out[0], ok[0]
 
 
 @njit(cache=True, nogil=True)
@@ -1024,6 +1077,7 @@ def warm_up() -> None:
     group_consistent(gk, np.argsort(gk), fl, fl, fl, 1.0, 1.0, 3)
     pts = np.array([[20, 20]], np.int64)
     refine(img, pts, img, pts.astype(np.float64), 3, 3, 1, True)
+    refine_views(img, pts, (img, img, img), (pts.astype(np.float64),) * 3, 3, 3, 1, True)
     X = np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 6.0], [0.0, 1.0, 7.0]])
     obs = np.zeros((3, 4))
     draws = np.array([[0, 1, 2]], np.int64)

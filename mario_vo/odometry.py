@@ -35,7 +35,7 @@ from mario_vo.matching import (
 )
 from mario_vo.motion import MotionEstimate, estimate_motion
 from mario_vo.params import VoParams
-from mario_vo.refine import refine_positions
+from mario_vo.refine import refine_views
 from mario_vo.window import SlidingWindow
 
 Array = NDArray[np.float64]
@@ -253,9 +253,9 @@ class StereoOdometry:
         refine (minimum on the search border) and re-check the stereo rows."""
         sub = self.params.refinement >= 2
         src = np.rint(uv_pl).astype(np.int64)
-        pr, ok1 = refine_positions(ref.left_img, src, ref.right_img, uv_pr, sub)
-        cl, ok2 = refine_positions(ref.left_img, src, cur.left_img, uv_cl, sub)
-        cr, ok3 = refine_positions(ref.left_img, src, cur.right_img, uv_cr, sub)
+        (pr, ok1), (cl, ok2), (cr, ok3) = refine_views(
+            ref.left_img, src, [(ref.right_img, uv_pr), (cur.left_img, uv_cl),
+                                (cur.right_img, uv_cr)], sub)
         pl = src.astype(np.float64)
         tol = float(self.params.match_disp_tolerance)
         ok = (ok1 & ok2 & ok3 & (np.abs(pl[:, 1] - pr[:, 1]) <= tol)

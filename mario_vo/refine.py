@@ -36,4 +36,19 @@ def refine_positions(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64],
                           bool(subpixel))
 
 
+def refine_views(src_img: NDArray[np.uint8], src_uv: NDArray[np.int64],
+                 views: list[tuple[NDArray[np.uint8], NDArray[np.float64]]],
+                 subpixel: bool = True) -> list[tuple[NDArray[np.float64], NDArray[np.bool_]]]:
+    """:func:`refine_positions` of one source into several (dst image, dst positions) views,
+    the source patches computed once for all (the same results as one call per view)."""
+    if len(src_uv) == 0:
+        return [refine_positions(src_img, src_uv, img, uv, subpixel) for img, uv in views]
+    c = np.ascontiguousarray
+    out, ok = kernels.refine_views(c(src_img), c(src_uv, np.int64),
+                                   tuple(c(img) for img, _ in views),
+                                   tuple(c(uv, np.float64) for _, uv in views), _HALF, _SEARCH,
+                                   _LK_STEPS, bool(subpixel))
+    return [(out[v], ok[v]) for v in range(len(views))]
+
+
 _LK_STEPS = 1

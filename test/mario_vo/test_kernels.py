@@ -163,6 +163,17 @@ def test_refine_matches_the_numpy_reference(half: int, search: int, lk: int,
         assert got[1].any() or d is flat
         np.testing.assert_array_equal(got[1], want[1])
         np.testing.assert_array_equal(got[0], want[0])
+    # several destinations at once (the source patch computed once): each view as alone,
+    # with the positions of the other views out of the image in some matches
+    far = dst_uv.copy()
+    far[::3] = -50.0
+    views = (dst, flat, dst)
+    uvs = (dst_uv, dst_uv + 0.3, far)
+    out, ok = kernels.refine_views(src, src_uv, views, uvs, half, search, lk, subpixel)
+    for v in range(3):
+        want = _ref_refine(src, src_uv, views[v], uvs[v], half, search, lk, subpixel)
+        np.testing.assert_array_equal(ok[v], want[1])
+        np.testing.assert_array_equal(out[v], want[0])
 
 
 def _ref_match_windows(src_desc: np.ndarray, src_cls: np.ndarray, src_idx: np.ndarray,
