@@ -333,7 +333,7 @@ def _nms_blocks(resp: NDArray[np.float32], n: int, tau: float, border: int
 def descriptors(du: NDArray[np.int16], dv: NDArray[np.int16], rows: NDArray[np.int64],
                 cols: NDArray[np.int64], offsets: NDArray[np.int64]) -> NDArray[np.int16]:
     """(N, 2K) descriptor: du then dv Sobel samples at the K (du, dv) offsets around each
-    feature."""
+    feature (the definition :func:`sobel_descriptors` is tested against)."""
     n = rows.shape[0]
     k = offsets.shape[0]
     out = np.empty((n, 2 * k), np.int16)
@@ -1062,13 +1062,10 @@ def warm_up() -> None:
     resp = img.astype(np.float32) - 100.0
     rows, cols, _ = nms(resp, 2, 10.0, 8)
     offs = np.zeros((2, 2), np.int64)
-    desc = descriptors(img.astype(np.int16), img.astype(np.int16), rows, cols, offs)
-    sobel_descriptors(img.astype(np.int16), img.astype(np.int16), rows, cols, offs)
+    desc = sobel_descriptors(img.astype(np.int16), img.astype(np.int16), rows, cols, offs)
     idx = np.arange(len(rows), dtype=np.int64)
     uv = np.stack([cols, rows], axis=1)
     z = np.zeros(len(rows), np.int64)
-    match_windows(desc, z, idx, uv[:, 0] - 2, uv[:, 0] + 2, uv[:, 1] - 2, uv[:, 1] + 2,
-                  np.sort(z), idx, uv, desc, 2, 2, 8, 8)
     match_windows_grid(desc, z, idx, uv[:, 0] - 2, uv[:, 0] + 2, uv[:, 1] - 2, uv[:, 1] + 2,
                        idx, uv, z, desc, 8, 8)
     subpixel(resp, rows, cols)
@@ -1076,7 +1073,6 @@ def warm_up() -> None:
     gk = rows // 8
     group_consistent(gk, np.argsort(gk), fl, fl, fl, 1.0, 1.0, 3)
     pts = np.array([[20, 20]], np.int64)
-    refine(img, pts, img, pts.astype(np.float64), 3, 3, 1, True)
     refine_views(img, pts, (img, img, img), (pts.astype(np.float64),) * 3, 3, 3, 1, True)
     X = np.array([[0.0, 0.0, 5.0], [1.0, 0.0, 6.0], [0.0, 1.0, 7.0]])
     obs = np.zeros((3, 4))
@@ -1084,6 +1080,7 @@ def warm_up() -> None:
     ransac_hypotheses(500.0, 300.0, 200.0, 0.12, X, obs, np.ones(3), draws,
                       np.eye(3)[None].copy(), np.zeros((1, 3)), 2, 4.0)
     inlier_mask(500.0, 300.0, 200.0, 0.12, X, obs, np.eye(3), np.zeros(3), 4.0)
+    gauss_newton_one(500.0, 300.0, 200.0, 0.12, X, obs, np.ones(3), np.eye(3), np.zeros(3), 1)
     from mario_vo.window import warm_up as warm_up_window
 
     warm_up_window()
