@@ -101,7 +101,8 @@ def gauss_newton(cam: StereoCamera, X: Array, obs: Array, weights: Array,
 
 
 def _residual_sq(cam: StereoCamera, R: Array, t: Array, X: Array, obs: Array) -> Array:
-    """Summed squared (u_l, v_l, u_r, v_r) residual, px^2: (H, N) for H hypotheses, X (N, 3)."""
+    """Summed squared (u_l, v_l, u_r, v_r) residual, px^2: (H, N) for H hypotheses, X (N, 3)
+    (the definition kernels.inlier_mask is tested against)."""
     P, pred = _predict(cam, R, t, X[None])
     sq = np.sum((obs[None] - pred) ** 2, axis=-1)
     sq[P[..., 2] <= _MIN_Z_M] = np.inf
