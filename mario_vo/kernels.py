@@ -898,7 +898,9 @@ def inlier_mask(f: float, cu: float, cv: float, base: float, X: NDArray[np.float
                 thr2: float) -> NDArray[np.bool_]:
     """Points X (n, 3) whose summed squared (u_l, v_l, u_r, v_r) residual after (R, t) is
     below thr2, px^2; a point at or behind z = 1 mm never is (motion._residual_sq < thr2,
-    without its (1, n, 4) temporaries)."""
+    without its (1, n, 4) temporaries). Not shared with ransac_hypotheses's inlier count,
+    which multiplies by 1 / z where this divides by z: each keeps the rounding of the numpy
+    code it replaced, so the output stays bit-identical."""
     n = X.shape[0]
     out = np.zeros(n, np.bool_)
     for i in range(n):
