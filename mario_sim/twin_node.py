@@ -255,6 +255,18 @@ def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None
     while time.monotonic() < deadline and not ready():
         node._pub_clock.publish(Clock(clock=conv.time_to_stamp(0.0)))
         executor.spin_once(timeout_sec=0.05)
+    # a writer reports a reader matched before that reader has matched the writer back,
+    # and a reader drops samples from writers it does not know yet: the CI run of 26f718e
+    # still lost the first HD720 pair (t = 0.01 s) after the gate. Hold time at 0 a moment
+    # longer for discovery's other half.
+    settle = time.monotonic() + (_DISCOVERY_SETTLE_S if node.wait_for_commands_s > 0 else 0.0)
+    while time.monotonic() < settle:
+        node._pub_clock.publish(Clock(clock=conv.time_to_stamp(0.0)))
+        executor.spin_once(timeout_sec=0.05)
+
+
+#: wall seconds the start gate waits after every listener is matched (see above)
+_DISCOVERY_SETTLE_S = 0.5
 
 
 #: answers in a row after which a stream's earlier lapses no longer count
