@@ -38,6 +38,8 @@ GROUPS: dict[str, dict[str, tuple[str, str]]] = {
         "teleop": ("mario_teleop.closed_loop", "route follower closed loop: cross-track, µs/step"),
         "hw": ("mario_hw.bench", "serial round trip, loop rate, stop time on emulated devices"),
         "drift": ("mario_tools.bench.drift", "microseconds per drift-corrected VO frame"),
+        "latency": ("mario_tools.bench.latency",
+                    "wall ms from a /cmd_vel to the wheel commands and the wheels"),
     },
     "plot": {
         "singularity": ("mario_tools.plots.singularity", "thesis Figs 5.4, 5.6, 5.7"),

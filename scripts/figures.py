@@ -91,6 +91,12 @@ def _join(*parts: str) -> str:
     return " / ".join(parts)
 
 
+def _latency(d: dict[str, Any], mode: str, to: str) -> str:
+    """``mario bench latency``: median / p95 ms of one mode's path."""
+    return _join(_fmt(_get(d, f"{mode}.{to}.median_ms"), "", 1),
+                 _fmt(_get(d, f"{mode}.{to}.p95_ms"), "", 1))
+
+
 def _agree(d: dict[str, Any], *keys: str) -> str:
     """Same-seed agreement: largest relative min-max gap of the figures, percent."""
     gaps = []
@@ -240,6 +246,14 @@ BENCHES = (
                   f"{_fmt(_get(d, 'sustained_loop.rate_hz'), ' Hz', 1)}; "
                   f"{_fmt(_get(d, 'stop.last_command_to_wheels_at_rest_s'), ' s', 3)}",
         "loop ≥ 50 Hz, watchdog 0.5 s", quick=None),
+    Row("bench_latency", ("bench", "latency"),
+        "wall ms from a /cmd_vel step to the base's /joint_commands, median / p95: base on its "
+        "50 Hz timer; stepping on each command (the default); and to the twin's wheels "
+        "reported moving (default)",
+        lambda d: "; ".join(_latency(d, mode, to) for mode, to in (
+            ("timer", "to_joint_commands"), ("on_cmd_vel", "to_joint_commands"),
+            ("on_cmd_vel", "to_wheels"))),
+        "issue 12: route → base → twin was 10–20 ms", quick=None),
     Row("bench_drift", ("bench", "drift"), "µs per drift-corrected VO frame (CPU)",
         lambda d: _fmt(d.get("us_per_frame"), "", 1), "floor 100", quick=None),
     Row("plot_singularity", ("plot", "singularity", "--out", "out/fig5"),

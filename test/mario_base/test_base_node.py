@@ -304,3 +304,39 @@ def test_timeout_runs_on_sim_time(tmp_path):
     finally:
         with contextlib.suppress(StopIteration):
             next(gen)
+
+
+@pytest.mark.parametrize("on_cmd_vel", [True, False])
+def test_a_new_cmd_vel_is_answered_at_once_only_with_command_on_cmd_vel(tmp_path, on_cmd_vel):
+    """With the sim clock held still the timer cannot tick: a /cmd_vel reaches the wheels
+    before the next /clock only when the base steps on each command (the default)."""
+    flag = "true" if on_cmd_vel else "false"
+    gen = _start_graph(tmp_path / "node.log", ("-p", "use_sim_time:=true",
+                                                "-p", f"command_on_cmd_vel:={flag}"),
+                       clock_s=50.0)
+    peer = next(gen)
+    try:
+        time.sleep(0.3)  # the start-up clock steps' commands are in
+        t0 = time.monotonic()
+        deadline = t0 + 1.5
+        while time.monotonic() < deadline:
+            peer.cmd.publish(conv.twist_to_ros((0.3, 0.0, 0.0)))
+            time.sleep(0.05)
+        moving = [c for c in peer.since(t0) if np.all(np.abs(c[2]) > 1.0)]
+        if on_cmd_vel:
+            assert moving, "command_on_cmd_vel: no wheel command while the clock stood still"
+            np.testing.assert_allclose(moving[0][2], 0.3 / R_WHEEL, rtol=1e-6)
+        else:
+            assert not moving, "the timer stepped the base without /clock moving"
+            with peer.lock:
+                sim_t = max(peer.command_stamps)
+            t1 = time.monotonic()
+            for _ in range(5):  # now the clock moves: the timer answers the command
+                sim_t += 0.02
+                peer.clock.publish(Clock(clock=conv.time_to_stamp(sim_t)))
+                peer.cmd.publish(conv.twist_to_ros((0.3, 0.0, 0.0)))
+                time.sleep(0.05)
+            assert [c for c in peer.since(t1) if np.all(np.abs(c[2]) > 1.0)]
+    finally:
+        with contextlib.suppress(StopIteration):
+            next(gen)
