@@ -147,8 +147,7 @@ def measure(on_cmd_vel: bool, steps: int, speed_m_s: float, seed: int) -> dict[s
             t_pub = time.monotonic()
             pub.publish(msg)
             done.append(Step(t_pub, v_before * rate_per_speed, v_after * rate_per_speed))
-            next_pub_in = 0.05  # keep the 20 Hz stream going from this publish on
-            hold(msg.linear.x, next_pub_in)
+        hold(speed_m_s if steps % 2 else 0.0, 0.7)  # the last step's answers
     finally:
         launcher.shutdown()
         node.destroy_node()
