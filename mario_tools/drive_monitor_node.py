@@ -28,6 +28,9 @@ from mario_tools.metrics import Trajectory
 
 _RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 _SENSOR = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+#: camera drives: the longest the monitor waits for VO before it lets the twin start (the
+#: twin's own start gate in drives, ``twin.wait_for_commands_s``)
+_VO_WAIT_S = 120.0
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 ESTIMATE_TOPICS = ("/wheel/odom", "/vo/odom", "/vo/odom_corrected", "/vo/odom_filtered",
@@ -64,7 +67,7 @@ class DriveMonitor:
     """Owns a sim-time node that listens to the drive; thread-safe collection."""
 
     def __init__(self, record_path: str | None = None, icr: bool = False,
-                 avoidance: bool | None = None) -> None:
+                 avoidance: bool | None = None, wait_for_vo: bool = False) -> None:
         self.avoidance = avoidance
         rclpy.init()
         self.node = Node("drive_monitor",
@@ -83,7 +86,15 @@ class DriveMonitor:
         self._wall_start: float | None = None
         self._wall_end: float | None = None
         n = self.node
-        n.create_subscription(Odometry, "/ground_truth/odom", self._on_gt, _RELIABLE)
+        # The twin holds sim time at 0 until this node listens to /ground_truth/odom (its
+        # start gate counts listeners). With a camera that waits until VO's /vo/quality has
+        # reached this node's subscription too: VO answers the first pair within
+        # milliseconds of the start, and a run under load lost that answer (the drive
+        # reported the pair at t = 0.01 unanswered while the twin had heard it).
+        self._gt_sub = None
+        self._gt_not_after = time.monotonic() + _VO_WAIT_S if wait_for_vo else None
+        if not wait_for_vo:
+            self._subscribe_gt()
         for topic in ESTIMATE_TOPICS:
             n.create_subscription(Odometry, topic, lambda m, t=topic: self._on_est(t, m),
                                   _RELIABLE)
@@ -97,7 +108,8 @@ class DriveMonitor:
             for topic in self.icr:
                 n.create_subscription(PointStamped, topic,
                                       lambda m, t=topic: self._on_icr(t, m), _RELIABLE)
-        n.create_subscription(DiagnosticStatus, "/vo/quality", self._on_quality, _RELIABLE)
+        self._quality_sub = n.create_subscription(DiagnosticStatus, "/vo/quality",
+                                                  self._on_quality, _RELIABLE)
         # one right camera_info per rendered stereo pair (the twin publishes one per side)
         self.pair_stamps: set[float] = set()
         n.create_subscription(CameraInfo, "/stereo/right/camera_info", self._on_pair, _SENSOR)
@@ -114,6 +126,15 @@ class DriveMonitor:
 
     def _now(self) -> float:
         return self.node.get_clock().now().nanoseconds * 1e-9
+
+    def _subscribe_gt(self) -> None:
+        self._gt_sub = self.node.create_subscription(Odometry, "/ground_truth/odom", self._on_gt,
+                                                     _RELIABLE)
+
+    def _vo_heard_or_late(self) -> bool:
+        """Camera drives: VO's /vo/quality publisher matched (or the twin's gate ran out)."""
+        return (self._quality_sub.get_publisher_count() > 0
+                or time.monotonic() > (self._gt_not_after or 0.0))
 
     def _on_gt(self, msg: Odometry) -> None:
         tw = msg.twist.twist
@@ -193,6 +214,8 @@ class DriveMonitor:
         executor = SingleThreadedExecutor()
         executor.add_node(self.node)
         while not stop.is_set():
+            if self._gt_sub is None and self._vo_heard_or_late():
+                self._subscribe_gt()
             executor.spin_once(timeout_sec=0.05)
 
     def sim_time_s(self) -> float | None:
