@@ -45,9 +45,12 @@ class MarioPhysics:
                  spawn_xy_yaw: tuple[float, float, float] = (0.0, 0.0, 0.0),
                  steer_rate_limit_rad_s: float | None = None,
                  steer_zero_offset_rad: NDArray[np.float64] | None = None,
-                 steer_backlash_rad: float = 0.0) -> None:
+                 steer_backlash_rad: float = 0.0, render_msaa_samples: int = 4) -> None:
         xml, assets = build_mjcf(world, camera, actuators, spawn_xy_yaw)
         self.model = mujoco.MjModel.from_xml_string(xml, assets)
+        # the offscreen buffer's multisampling (MuJoCo's default 4): on software GL the
+        # resolve in mjr_readPixels costs about three times the render itself (docs/sim.md)
+        self.model.vis.quality.offsamples = render_msaa_samples
         for spec in height_fields(world):  # heights go in after compiling (float, not PNG)
             hf = self.model.hfield(spec.name)
             n = spec.nrow * spec.ncol

@@ -54,6 +54,7 @@ class TwinParams:
     camera_rate_hz: float = 10.0
     image_encoding: str = "mono8"          # mono8 | rgb8
     image_noise_std: float = 2.0           # grey levels, per pixel
+    render_msaa_samples: int = 4           # antialiasing of the rendered pairs (0: none, faster)
     command_timeout_s: float = 0.5         # motor controllers' own watchdog
     quantise_encoders: bool = True
     gyro_noise_rad_s: float = sm.ImuNoise.gyro_noise_rad_s
@@ -91,6 +92,9 @@ class TwinParams:
             if not 0 < rate <= 500:
                 msg = f"{name} must be in (0, 500] Hz, got {rate}"
                 raise SimConfigError(msg)
+        if self.render_msaa_samples not in (0, 2, 4, 8):
+            msg = f"render_msaa_samples must be 0, 2, 4 or 8, got {self.render_msaa_samples}"
+            raise SimConfigError(msg)
         if self.real_time_factor < 0:
             msg = f"real_time_factor must be >= 0 (0 = unpaced), got {self.real_time_factor}"
             raise SimConfigError(msg)
@@ -203,7 +207,8 @@ class Twin:
                                     spawn_xy_yaw=(params.spawn_x_m, params.spawn_y_m,
                                                   params.spawn_yaw_rad),
                                     steer_zero_offset_rad=imp.steer_zero_offset_rad,
-                                    steer_backlash_rad=imp.steer_backlash_rad)
+                                    steer_backlash_rad=imp.steer_backlash_rad,
+                                    render_msaa_samples=params.render_msaa_samples)
         self.magnetic = sm.MagneticDisturbance.from_posts(
             self.world.posts, math.radians(self.conditions.magnetic_heading_error_deg),
             self.conditions.magnetic_radius_m, np.random.default_rng([params.seed, 0x3A6]))

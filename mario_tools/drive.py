@@ -37,6 +37,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", choices=("off", "vga", "hd720"), default="off",
                         help="render the stereo pair and run VO + fusion (default off)")
     parser.add_argument("--camera-rate", type=float, default=10.0, help="stereo rate, Hz")
+    parser.add_argument("--msaa", type=int, choices=(0, 2, 4, 8), default=4,
+                        help="antialiasing samples of the rendered pairs (0: none, renders "
+                             "about 2x faster on software GL; docs/sim.md)")
     parser.add_argument("--rtf", type=float, default=0.0,
                         help="pace the twin at this real-time factor (0: as fast as it can)")
     parser.add_argument("--no-singularity-avoidance", action="store_true",
@@ -101,6 +104,7 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
         "twin.conditions": args.conditions,
         "twin.camera": args.camera,
         "twin.camera_rate_hz": args.camera_rate,
+        "twin.render_msaa_samples": args.msaa,
         "twin.real_time_factor": args.rtf,
         # until the base, the route and (camera) VO are up: VO compiles its numba kernels
         # before it subscribes, 30-70 s on a fresh machine under load (cached afterwards)
@@ -261,7 +265,8 @@ def run(args: argparse.Namespace) -> int:
 
     icr_sweep = isinstance(parse_route(args.route, args.speed), IcrSweepRoute)
     monitor = DriveMonitor(record_path=args.record, icr=icr_sweep,
-                           avoidance=not args.no_singularity_avoidance)
+                           avoidance=not args.no_singularity_avoidance,
+                           wait_for_vo=args.camera != "off")
     fault = None
     if getattr(args, "kill", None):
         from mario_tools.drive_fault import NodeKill, parse_kill

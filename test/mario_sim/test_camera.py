@@ -44,3 +44,26 @@ def test_a_post_projects_where_the_pinhole_model_says(tmp_path):
         assert found.mean() == pytest.approx(u, abs=1.0)
     disparity = cols[0].mean() - cols[1].mean()
     assert disparity == pytest.approx(cam.f_px * 0.120 / (4.0 - 0.22), abs=0.5)
+
+
+@pytest.mark.slow
+def test_antialiasing_off_changes_only_the_edges():
+    """render_msaa_samples 0 drops the multisampling: the same scene, edges not blended."""
+    cam = preset("vga")
+    world = World("probe", (0.0, 0.0), (20.0, 20.0), 0, (), ((4.0, 0.5),))
+    images = {}
+    for samples in (4, 0):
+        p = MarioPhysics(world, cam, render_msaa_samples=samples)
+        assert p.model.vis.quality.offsamples == samples
+        p.step(50)
+        images[samples] = p.render_stereo()[0].astype(int).mean(axis=2)
+    differs = np.abs(images[4] - images[0]) > 2
+    assert differs.any(), "multisampling had no effect on the rendered image"
+    assert differs.mean() < 0.05, "more than the edges changed"
+
+
+def test_an_unsupported_sample_count_is_refused():
+    from mario_sim.twin import TwinParams
+
+    with pytest.raises(SimConfigError, match="render_msaa_samples"):
+        TwinParams(render_msaa_samples=3)
