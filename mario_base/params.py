@@ -65,9 +65,9 @@ class BaseParams:
     #: Scale wheel speeds by cos(worst steering error) while the wheels turn into place.
     alignment_scaling: bool = True
     #: Also run a control step the moment a new /cmd_vel arrives (not only on the timer):
-    #: up to one control period less latency (`mario bench latency`: 8–13 → 1–3 ms median
-    #: at 50 Hz, docs/base.md); more /joint_commands, which the hardware driver takes as the
-    #: newest command for its own fixed-rate loop.
+    #: up to one control period less latency (`mario bench latency`: 12–13 → 1 ms median
+    #: over 40 steps at 50 Hz, docs/base.md); more /joint_commands, which the hardware
+    #: driver takes as the newest command for its own fixed-rate loop.
     command_on_cmd_vel: bool = True
     #: Lockstep simulation: step once per /cmd_vel, the timer only while /cmd_vel is late
     #: (older than 1.5 control periods), so each command comes from its own tick's twist

@@ -18,7 +18,7 @@ base_controller:
     min_linear_m_s: 0.0001
     min_angular_rad_s: 0.0001
     alignment_scaling: true
-    command_on_cmd_vel: true       # also step on each new /cmd_vel: 8–13 → 1–3 ms median latency (mario bench latency)
+    command_on_cmd_vel: true       # also step on each new /cmd_vel: 12–13 → 1 ms median latency (mario bench latency, 40 steps)
     lockstep: false                # true: one step per /cmd_vel, the timer only when it is late (drives)
     odom_var_xy_per_m: 0.0004
     odom_var_yaw_per_rad: 0.001

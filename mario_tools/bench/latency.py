@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import random
-import tempfile
 import time
 from dataclasses import dataclass
 from typing import Any
@@ -81,55 +80,44 @@ def latency_stats(latencies_s: list[float | None]) -> dict[str, Any]:
 
 def measure(on_cmd_vel: bool, steps: int, speed_m_s: float, seed: int) -> dict[str, Any]:
     """Launch the sim graph with the base in one mode and time ``steps`` command steps."""
-    import rclpy
     from geometry_msgs.msg import Twist
-    from rclpy.executors import SingleThreadedExecutor
     from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
     from sensor_msgs.msg import JointState
 
     from mario_base.params import BaseParams
-    from mario_tools import launcher as lch
-    from mario_tools.ros_env import apply_to_current_process
+    from mario_tools.bench.graph import sim_graph
 
     rate_per_speed = 1.0 / BaseParams().wheel_radius_m  # straight ahead: φ̇ = v / r
     overrides = {"twin.world": "flat", "twin.real_time_factor": 1.0,
                  "twin.wait_for_commands_s": 30.0, "base.command_on_cmd_vel": on_cmd_vel}
-    spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides,
-                                    disable=["drift"])
-    launcher = lch.Launcher(spec, tempfile.mkdtemp(prefix="mario-bench-latency-"))
-    apply_to_current_process(launcher.domain_id, spec.discovery)
-    rclpy.init()
-    node = rclpy.create_node("bench_latency")
     commands: list[tuple[float, float]] = []
     wheels: list[tuple[float, float]] = []
-    node.create_subscription(
-        JointState, "/joint_commands",
-        lambda m: commands.append((time.monotonic(), float(np.mean(m.velocity[4:8])))),
-        QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
-    node.create_subscription(
-        JointState, "/joint_states",
-        lambda m: wheels.append((time.monotonic(), float(np.mean(m.velocity[4:8])))),
-        qos_profile_sensor_data)
-    pub = node.create_publisher(Twist, "/cmd_vel", QoSProfile(
-        depth=1, reliability=ReliabilityPolicy.RELIABLE))
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
     rng = random.Random(seed)
     done: list[Step] = []
+    with sim_graph("bench-latency", overrides, disable=["drift"]) as (launcher, node, executor):
+        node.create_subscription(
+            JointState, "/joint_commands",
+            lambda m: commands.append((time.monotonic(), float(np.mean(m.velocity[4:8])))),
+            QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+        node.create_subscription(
+            JointState, "/joint_states",
+            lambda m: wheels.append((time.monotonic(), float(np.mean(m.velocity[4:8])))),
+            qos_profile_sensor_data)
+        pub = node.create_publisher(Twist, "/cmd_vel", QoSProfile(
+            depth=1, reliability=ReliabilityPolicy.RELIABLE))
 
-    def hold(vx: float, seconds: float) -> None:
-        """Publish ``vx`` at 20 Hz for ``seconds`` (wall), spinning the probe in between."""
-        msg = Twist()
-        msg.linear.x = vx
-        end = time.monotonic() + seconds
-        next_pub = time.monotonic()
-        while time.monotonic() < end:
-            if time.monotonic() >= next_pub:
-                pub.publish(msg)
-                next_pub += 0.05
-            executor.spin_once(timeout_sec=max(0.0, min(next_pub, end) - time.monotonic()))
+        def hold(vx: float, seconds: float) -> None:
+            """Publish ``vx`` at 20 Hz for ``seconds`` (wall), spinning the probe in between."""
+            msg = Twist()
+            msg.linear.x = vx
+            end = time.monotonic() + seconds
+            next_pub = time.monotonic()
+            while time.monotonic() < end:
+                if time.monotonic() >= next_pub:
+                    pub.publish(msg)
+                    next_pub += 0.05
+                executor.spin_once(timeout_sec=max(0.0, min(next_pub, end) - time.monotonic()))
 
-    try:
         launcher.start()
         deadline = time.monotonic() + 90.0
         while time.monotonic() < deadline and (len(wheels) < 20 or not commands):
@@ -142,16 +130,12 @@ def measure(on_cmd_vel: bool, steps: int, speed_m_s: float, seed: int) -> dict[s
             v_before, v_after = (0.0, speed_m_s) if k % 2 == 0 else (speed_m_s, 0.0)
             # a random phase against the 50 Hz clock and the base's timer
             hold(v_before, 0.7 + rng.random() * 0.05)
-            msg = Twist()
-            msg.linear.x = v_after
+            step = Twist()
+            step.linear.x = v_after
             t_pub = time.monotonic()
-            pub.publish(msg)
+            pub.publish(step)
             done.append(Step(t_pub, v_before * rate_per_speed, v_after * rate_per_speed))
         hold(speed_m_s if steps % 2 else 0.0, 0.7)  # the last step's answers
-    finally:
-        launcher.shutdown()
-        node.destroy_node()
-        rclpy.shutdown()
     tc, vc = (np.array(a) for a in zip(*commands, strict=True))
     tw, vw = (np.array(a) for a in zip(*wheels, strict=True))
     ends = [s.published_s for s in done[1:]] + [float("inf")]

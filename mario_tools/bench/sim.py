@@ -16,8 +16,6 @@ preset measured interleaved (the same load on both).
 from __future__ import annotations
 
 import argparse
-import tempfile
-import threading
 import time
 from typing import Any
 
@@ -117,13 +115,10 @@ def stereo_pair_ms(world: str, presets: list[str], camera: str,
 
 def graph_rtf(world: str, wall_s: float, lockstep: bool, conditions: str = "ideal") -> float:
     """Sim seconds per wall second of the twin node driving a long route in the graph."""
-    import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from rosgraph_msgs.msg import Clock
 
-    from mario_tools import launcher as lch
+    from mario_tools.bench.graph import sim_graph
     from mario_tools.drive import lockstep_setup
-    from mario_tools.ros_env import apply_to_current_process
 
     overrides: dict[str, Any] = {"twin.world": world, "twin.conditions": conditions,
                                  "twin.real_time_factor": 0.0,
@@ -131,20 +126,12 @@ def graph_rtf(world: str, wall_s: float, lockstep: bool, conditions: str = "idea
                                  "route.route": "rectangle:25x15", "route.speed_m_s": 0.5}
     if lockstep:  # exactly the drives' set-up: 100 Hz clock, base, route; stamped answers
         overrides.update(lockstep_setup())
-    spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides, enable=["route"])
-    log_dir = tempfile.mkdtemp(prefix="mario-bench-sim-")
-    launcher = lch.Launcher(spec, log_dir)
-    apply_to_current_process(launcher.domain_id, spec.discovery)
-    rclpy.init()
-    node = rclpy.create_node("bench_sim")
     samples: list[tuple[float, float]] = []
-    node.create_subscription(
-        Clock, "/clock",
-        lambda m: samples.append((time.monotonic(), m.clock.sec + m.clock.nanosec * 1e-9)), 10)
-    executor = SingleThreadedExecutor()
-    executor.add_node(node)
-    stop = threading.Event()
-    try:
+    with sim_graph("bench-sim", overrides, enable=["route"]) as (launcher, node, executor):
+        node.create_subscription(
+            Clock, "/clock",
+            lambda m: samples.append((time.monotonic(), m.clock.sec + m.clock.nanosec * 1e-9)),
+            10)
         launcher.start()
         # wait until the route has started driving (sim time moves past the first second)
         deadline = time.monotonic() + 60
@@ -152,12 +139,8 @@ def graph_rtf(world: str, wall_s: float, lockstep: bool, conditions: str = "idea
             executor.spin_once(timeout_sec=0.05)
         samples.clear()
         end = time.monotonic() + wall_s
-        while time.monotonic() < end and not stop.is_set():
+        while time.monotonic() < end:
             executor.spin_once(timeout_sec=0.05)
-    finally:
-        launcher.shutdown()
-        node.destroy_node()
-        rclpy.shutdown()
     if len(samples) < 2:
         return float("nan")
     (w0, s0), (w1, s1) = samples[0], samples[-1]
