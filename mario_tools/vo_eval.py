@@ -4,6 +4,12 @@ DIR holds image_0/ + image_1/ (or image_l/ + image_r/), calib.txt (P0, P1) and p
 poses/NN.txt). Prints the KITTI metric (translational %, rotational deg/m over 100-800 m
 segments, or 5-50 m segments when the path is shorter), ATE (position RMSE raw and after an
 SE(3) Umeyama alignment) and milliseconds per frame.
+
+``--seeds N`` runs VO N times on the same images with RANSAC seeds 0..N-1 and reports each
+figure as {median, min, max} (the shape of ``mario drive --repeat``): on the twin's few
+matches per frame a drive's VO drift moves by a factor of 2-3 with the seed alone, so a
+change is judged on the spread, not on one run. ``--set NAME=VALUE`` overrides any VO
+parameter (the node's names, docs/vo.md), e.g. ``--set inlier_threshold_px=1.0``.
 """
 
 from __future__ import annotations
@@ -34,6 +40,30 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "VoParams.window_size)")
     parser.add_argument("--threads", type=int, default=1,
                         help="OpenCV threads (default 1: the one-core figure)")
+    parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                        dest="settings", help="override a VO parameter (repeatable)")
+    parser.add_argument("--seeds", type=int, default=None, metavar="N",
+                        help="run N times with RANSAC seeds 0..N-1; figures become "
+                             "{median, min, max}")
+
+
+def parse_settings(items: list[str]) -> dict[str, Any]:
+    """``NAME=VALUE`` strings → a VO parameter mapping (values read as YAML scalars, as a
+    parameter file would give them); raises ValueError naming a malformed item."""
+    import yaml
+
+    out: dict[str, Any] = {}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or not name.strip() or not text.strip():
+            msg = f"--set expects NAME=VALUE, got {item!r}"
+            raise ValueError(msg)
+        value = yaml.safe_load(text)
+        if not isinstance(value, bool | int | float):
+            msg = f"--set {name.strip()}: {text!r} is not a number or true/false"
+            raise ValueError(msg)
+        out[name.strip()] = value
+    return out
 
 
 def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | None = None,
@@ -47,7 +77,7 @@ def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | Non
 
     seq = load_sequence(root)
     n = len(seq) if max_frames is None else min(len(seq), max_frames)
-    vo = StereoOdometry(seq.camera, VoParams(**(overrides or {})))
+    vo = StereoOdometry(seq.camera, VoParams.from_mapping(overrides or {}))
     poses, ms, inl, eps, fails = [], [], [], [], []
     t0 = time.perf_counter()
     for k, (left, right) in enumerate(seq.pairs()):
@@ -65,6 +95,7 @@ def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | Non
     est = np.array(poses)
     result: dict[str, Any] = {
         "dir": str(root), "frames": n, "window_size": vo.params.window_size,
+        "seed": vo.params.seed,
         "image_size": [seq.camera.width, seq.camera.height],
         "failed_frames": len(fails), "failures": fails[:10],
         "ms_median": float(np.median(ms)) if ms else None,
@@ -141,21 +172,64 @@ def run(args: argparse.Namespace) -> int:
 
     previous = cv2.getNumThreads()
     cv2.setNumThreads(max(1, args.threads))
-    overrides: dict[str, Any] = {}
+    try:
+        overrides: dict[str, Any] = parse_settings(args.settings)
+    except ValueError as err:
+        progress(f"vo-eval: {err}")
+        return 2
+    if args.seeds is not None and (args.seeds < 1 or "seed" in overrides):
+        progress("vo-eval: --seeds N needs N >= 1 and sets the seed itself (drop --set seed=)")
+        return 2
     if args.half_resolution is not None:
         overrides["half_resolution"] = args.half_resolution == "on"
     if args.window is not None:
         overrides["window_size"] = args.window
-    progress(f"vo-eval: running stereo VO on {args.dir}")
+    seeds = [None] if args.seeds is None else list(range(args.seeds))
+    results = []
     try:
-        result, est, gt = evaluate_sequence(args.dir, args.max_frames, args.step, overrides)
-    except (DatasetError, EvaluationError, VoParamsError) as err:
+        for seed in seeds:
+            run_overrides = overrides if seed is None else {**overrides, "seed": seed}
+            progress(f"vo-eval: running stereo VO on {args.dir}"
+                     + ("" if seed is None else f" (RANSAC seed {seed})"))
+            result, est, gt = evaluate_sequence(args.dir, args.max_frames, args.step,
+                                                run_overrides)
+            results.append(result)
+            if args.plot is not None and len(results) == 1:
+                _plot(args.plot, est, gt)
+                result["plot"] = str(args.plot)
+    except VoParamsError as err:
+        progress(f"vo-eval: {err}")
+        return 2
+    except (DatasetError, EvaluationError) as err:
         progress(f"vo-eval: {err}")
         return 1
     finally:
         cv2.setNumThreads(previous)
-    if args.plot is not None:
-        _plot(args.plot, est, gt)
-        result["plot"] = str(args.plot)
-    emit(result, args.json, _human)
+    if args.seeds is None:
+        emit(results[0], args.json, _human)
+        return 0
+    from mario_tools.drive_metrics import spread
+
+    summary = {"runs": len(results), "seeds": seeds, "overrides": overrides,
+               **spread(results), "each": results}
+    emit(summary, args.json, _human_spread)
     return 0
+
+
+def _human_spread(s: dict[str, Any]) -> str:
+    """Median [min, max] over the seeds of the headline figures."""
+    lines = [f"{s['dir']}: {s['runs']} runs (RANSAC seeds {s['seeds'][0]}-{s['seeds'][-1]}), "
+             "median [min, max]"]
+    figures = [("ms_median", "ms per frame", "{:.1f}"),
+               ("ate_rmse_m", "ATE raw, m", "{:.3f}"),
+               ("ate_rmse_aligned_m", "ATE aligned, m", "{:.3f}"),
+               ("final_error_m", "final error, m", "{:.3f}")]
+    for key, label, fmt in figures:
+        if isinstance(s.get(key), dict):
+            d = s[key]
+            lines.append(f"  {label:<16} {fmt.format(d['median'])} "
+                         f"[{fmt.format(d['min'])}, {fmt.format(d['max'])}]")
+    t = (s.get("kitti") or {}).get("t_err_pct")
+    if isinstance(t, dict):
+        lines.append(f"  {'KITTI t_err, %':<16} {t['median']:.3f} [{t['min']:.3f}, {t['max']:.3f}]")
+    return "\n".join(lines)

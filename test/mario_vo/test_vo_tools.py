@@ -57,6 +57,48 @@ def test_vo_eval_reports_a_bad_folder(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+def test_vo_eval_seeds_report_the_spread_and_set_reaches_vo(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    _write_kitti(tmp_path / "seq", 6)
+    assert main(["vo-eval", str(tmp_path / "seq"), "--json", "--seeds", "3"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["runs"] == 3 and summary["seeds"] == [0, 1, 2]
+    assert [r["seed"] for r in summary["each"]] == [0, 1, 2]
+    ate = summary["ate_rmse_aligned_m"]
+    each = [r["ate_rmse_aligned_m"] for r in summary["each"]]
+    assert ate["min"] == min(each) and ate["max"] == max(each)
+    assert ate["min"] <= ate["median"] <= ate["max"]
+    # an override reaches VO: no frame can have 10 000 matches, so every increment fails
+    assert main(["vo-eval", str(tmp_path / "seq"), "--json", "--set", "min_matches=10000"]) == 0
+    assert json.loads(capsys.readouterr().out)["failed_frames"] == 5
+
+
+@pytest.mark.parametrize("args", [
+    ["--set", "inlier_threshold_px=0"],       # VoParams refuses it
+    ["--set", "no_such_parameter=1"],         # unknown name
+    ["--set", "max_features"],                # not NAME=VALUE
+    ["--set", "max_features=lots"],           # not a number
+    ["--seeds", "2", "--set", "seed=4"],      # --seeds sets the seed itself
+    ["--seeds", "0"],
+])
+def test_vo_eval_refuses_bad_settings_before_running(
+        tmp_path: Path, args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    _write_kitti(tmp_path / "seq", 2)
+    assert main(["vo-eval", str(tmp_path / "seq"), *args]) == 2
+    err = capsys.readouterr().err
+    assert err.strip().startswith("vo-eval:") and "Traceback" not in err
+
+
+def test_parse_settings_reads_yaml_scalars() -> None:
+    from mario_tools.vo_eval import parse_settings
+
+    assert parse_settings(["max_features=3", "half_resolution=false",
+                           "inlier_threshold_px=1.5"]) == {
+        "max_features": 3, "half_resolution": False, "inlier_threshold_px": 1.5}
+    assert isinstance(parse_settings(["max_features=3"])["max_features"], int)
+
+
+@pytest.mark.slow
 def test_bench_vo_json_shape(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "vo", "--source", "synthetic", "-n", "3", "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
