@@ -113,13 +113,15 @@ def estimate_motion(cam: StereoCamera, X_prev: Array, obs_cur: Array, *, ransac_
                     inlier_threshold_px: float, gn_iters: int, ransac_gn_iters: int,
                     reweighting: bool,
                     min_inliers: int, rng: np.random.Generator,
-                    T_init: Array | None = None) -> MotionEstimate:
+                    T_init: Array | None = None, final_huber_px: float = 0.0) -> MotionEstimate:
     """3-point RANSAC with Gauss-Newton per draw, then Gauss-Newton on all inliers.
 
     X_prev: (N, 3) previous points, m; obs_cur: (N, 4) current (u_l, v_l, u_r, v_r), px.
     T_init: optional start (e.g. the previous increment); libviso2 starts from zero motion and
     so do half of the draws here when it is given. Each draw gets ransac_gn_iters Gauss-Newton
-    steps (enough to count its inliers); the inlier set gets up to 2 gn_iters.
+    steps (enough to count its inliers); the inlier set gets up to 2 gn_iters. With
+    final_huber_px > 0 the inliers (unchanged: the gate is inlier_threshold_px) are refitted
+    with Huber weights on their residual norms (:func:`huber_refit`).
     """
     n = len(X_prev)
     fail = MotionEstimate(np.eye(4), np.zeros(n, bool), np.full((6, 6), np.nan), float("nan"),
@@ -161,10 +163,33 @@ def estimate_motion(cam: StereoCamera, X_prev: Array, obs_cur: Array, *, ransac_
         inl = inl_new
         if same:
             break
+    if final_huber_px > 0.0 and inl.sum() >= min_inliers:
+        Rh, th = huber_refit(cam, X_c[inl], obs_c[inl], w[inl], Rb[0], tb[0],
+                             final_huber_px)
+        Rb, tb = Rh[None], th[None]
     if inl.sum() < min_inliers or not np.all(np.isfinite(Rb)) or not np.all(np.isfinite(tb)):
         return fail
     cov, rms = _covariance(cam, Rb, tb, X_prev[inl], obs_cur[inl], w[inl])
     return MotionEstimate(make_transform(Rb[0], tb[0]), inl, cov, rms, True)
+
+
+def huber_refit(cam: StereoCamera, X: Array, obs: Array, w: Array, R: Array, t: Array,
+                huber_px: float, rounds: int = 3, gn_iters: int = 3) -> tuple[Array, Array]:
+    """Iteratively reweighted Gauss-Newton with a Huber loss on each point's stereo residual
+    norm e = |(u_l, v_l, u_r, v_r) observed - predicted|: weight 1 for e <= huber_px, else
+    huber_px / e on the squared residual (so the residual weight gets its square root).
+
+    libviso2 fits its inliers by plain least squares; with a 2 px gate and ~0.4 px typical
+    residuals, a few inliers near the gate pull the fit. Each round starts from the last
+    (converged) solution, so a few Gauss-Newton steps per round suffice. Returns (R, t)."""
+    intrinsics = (cam.f_px, cam.cu_px, cam.cv_px, cam.baseline_m)
+    for _ in range(rounds):
+        _, pred = _predict(cam, R[None], t[None], X[None])
+        e = np.linalg.norm(obs - pred[0], axis=1)
+        h = np.where(e <= huber_px, 1.0, huber_px / np.maximum(e, 1e-12))
+        R, t = kernels.gauss_newton_one(*intrinsics, X, obs,
+                                        np.ascontiguousarray(w * np.sqrt(h)), R, t, gn_iters)
+    return R, t
 
 
 def _covariance(cam: StereoCamera, R: Array, t: Array, X: Array, obs: Array, w: Array

@@ -235,7 +235,8 @@ class StereoOdometry:
         est = estimate_motion(ref.cam, X, obs, ransac_iters=p.ransac_iters,
                               inlier_threshold_px=p.inlier_threshold_px, gn_iters=p.gn_iters,
                               ransac_gn_iters=p.ransac_gn_iters, reweighting=p.reweighting,
-                              min_inliers=p.min_matches, rng=self._rng, T_init=T_pred)
+                              min_inliers=p.min_matches, rng=self._rng, T_init=T_pred,
+                              final_huber_px=p.final_huber_px)
         return m, est
 
     def _trustworthy(self, attempt: tuple[_Matches, MotionEstimate]) -> bool:

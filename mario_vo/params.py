@@ -30,7 +30,9 @@ class VoParams:
     motion only predicts the dense search), ransac_gn_iters (Gauss-Newton steps per draw),
     inlier_threshold_px (on the root of the summed squared left+right residual), gn_iters
     (final refinement, per round), reweighting (libviso2's 1/(|u - c_u|/c_u + 0.05) weights),
-    min_matches (failure below), seed (RANSAC and bucketing draws).
+    min_matches (failure below), seed (RANSAC and bucketing draws), final_huber_px (0: the
+    final fit is plain weighted least squares, as libviso2's; > 0: three more Gauss-Newton
+    rounds with Huber weights at this threshold on each inlier's stereo residual norm, px).
     Frame checks: blank_std (grey-level std below which an image is blank), black_mean.
     Windowed refinement (window.py): window_size (poses in the local bundle adjustment, 0 = off,
     else >= 3), window_iters (Levenberg-Marquardt iterations per frame), window_huber_px
@@ -64,6 +66,7 @@ class VoParams:
     window_size: int = 0
     window_iters: int = 4
     window_huber_px: float = 1.0
+    final_huber_px: float = 0.0
 
     def __post_init__(self) -> None:
         positive_ints = ("nms_n", "match_binsize", "match_radius", "bucket_width",
@@ -85,6 +88,10 @@ class VoParams:
         if self.refinement not in (0, 1, 2):
             msg = ("refinement must be 0 (none), 1 (pixel) or 2 (sub-pixel), "
                    f"got {self.refinement!r}")
+            raise VoParamsError(msg)
+        if not math.isfinite(self.final_huber_px) or self.final_huber_px < 0.0:
+            msg = ("final_huber_px must be 0 (off) or a finite number > 0, "
+                   f"got {self.final_huber_px!r}")
             raise VoParamsError(msg)
         if self.match_disp_tolerance < 0:
             msg = f"match_disp_tolerance must be >= 0 px, got {self.match_disp_tolerance!r}"

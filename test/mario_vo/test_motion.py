@@ -72,3 +72,29 @@ def test_covariance_matches_the_spread_of_repeated_estimates() -> None:
     predicted = np.sqrt(np.diag(np.mean(covs, axis=0)))
     ratio = predicted / empirical
     assert np.all((ratio > 0.5) & (ratio < 2.0)), (predicted, empirical)
+
+
+def test_huber_final_fit_resists_inliers_pulled_near_the_gate() -> None:
+    """15 of 80 points carry a coherent 1.2 px sideways shift in both images (norm 1.7 px,
+    inside the 2 px gate, as a canopy edge sliding over the sky does): plain least squares
+    (libviso2's fit) follows them; Huber weights at 0.5 px bound their pull, so the motion
+    error falls (measured 0.5x over these seeds; an M-estimator's bias scales roughly with
+    huber_px / e ~ 0.3, so 0.65x leaves room and still fails a fit that ignores the weights)."""
+    errors: dict[float, list[float]] = {0.0: [], 0.5: []}
+    for seed in range(10):
+        rng = np.random.default_rng(seed)
+        X = _scene(rng, 80)
+        T = make_transform(so3_exp(np.array([0.0, 0.03, 0.0])), np.array([0.02, 0.0, -0.3]))
+        obs = project_stereo(CAM, X @ T[:3, :3].T + T[:3, 3]) + rng.normal(0, 0.1, (80, 4))
+        obs[:15, 0] += 1.2
+        obs[:15, 2] += 1.2
+        for huber_px in errors:
+            est = estimate_motion(CAM, X, obs, ransac_iters=200, inlier_threshold_px=2.0,
+                                  gn_iters=12, ransac_gn_iters=5, reweighting=True,
+                                  min_inliers=6, rng=np.random.default_rng(seed),
+                                  final_huber_px=huber_px)
+            assert est.ok and est.inliers[:15].all()     # the gate keeps them in both fits
+            errors[huber_px].append(rotation_angle_rad(est.T[:3, :3] @ T[:3, :3].T))
+    plain, huber = np.mean(errors[0.0]), np.mean(errors[0.5])
+    assert plain > 2e-4            # the shifted points do bias the plain fit (~ 1 mrad)
+    assert huber < 0.65 * plain, (plain, huber)

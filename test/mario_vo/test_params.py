@@ -19,7 +19,9 @@ def test_libviso2_defaults() -> None:
 @pytest.mark.parametrize("kwargs, text", [({"nms_n": 0}, "nms_n"), ({"ransac_iters": 2.5}, "2.5"),
                                           ({"inlier_threshold_px": -1.0}, "-1.0"),
                                           ({"min_matches": 2}, "min_matches"),
-                                          ({"refinement": 3}, "refinement")])
+                                          ({"refinement": 3}, "refinement"),
+                                          ({"final_huber_px": -0.5}, "final_huber_px"),
+                                          ({"final_huber_px": float("nan")}, "nan")])
 def test_bad_values_are_rejected(kwargs: dict, text: str) -> None:
     with pytest.raises(VoParamsError, match=text):
         VoParams(**kwargs)
