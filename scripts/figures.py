@@ -206,6 +206,21 @@ DATA = (
                         _fmt(_get(d, "kitti.r_err_deg_per_m"), "", 3),
                         _fmt(_get(d, "ate_rmse_aligned_m"), " m")),
         quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10")),
+    Row("kitti_seeds", ("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--seeds", "5"),
+        "the same over RANSAC seeds 0-4: t_err % / ATE aligned m, median [min, max]",
+        lambda d: _join(_fmt(_get(d, "kitti.t_err_pct"), "", 3),
+                        _fmt(_get(d, "ate_rmse_aligned_m"), " m", 3)),
+        "issue floor 0.45 % / 0.04 m",
+        quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10",
+               "--seeds", "2")),
+    Row("kitti_huber", ("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--seeds", "5",
+                        "--set", "final_huber_px=0.5"),
+        "the same with the Huber-weighted final fit (opt-in, docs/vo.md)",
+        lambda d: _join(_fmt(_get(d, "kitti.t_err_pct"), "", 3),
+                        _fmt(_get(d, "ate_rmse_aligned_m"), " m", 3)),
+        "issue floor 0.45 % / 0.04 m",
+        quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10",
+               "--seeds", "2", "--set", "final_huber_px=0.5")),
 )
 
 BENCHES = (
