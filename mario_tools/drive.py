@@ -66,6 +66,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from mario_tools.drift_drive import add_drive_arguments
 
     add_drive_arguments(parser)
+    parser.add_argument("--set", dest="sets", action="append", default=[],
+                        metavar="NODE.PARAM=VALUE",
+                        help="override any node parameter after the drive's own settings "
+                             "(VALUE is YAML), e.g. vo.final_huber_px=0.5; checked before "
+                             "anything starts")
     parser.add_argument("--repeat", type=int, default=1, metavar="N",
                         help="N drives (seeds SEED, SEED+1, ...): median, min, max of each figure")
     parser.add_argument("--same-seed", action="store_true",
@@ -245,6 +250,7 @@ def run(args: argparse.Namespace) -> int:
         drift_overrides, drift_on, drift_off = drive_nodes(args, camera)
         overrides.update(drift_overrides)
         enable += drift_on
+        overrides.update(lch.parse_set(item) for item in args.sets)  # the user's word last
         spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides,
                                         enable=enable, disable=drift_off)
         problems = spec.problems() + parameter_problems(spec)

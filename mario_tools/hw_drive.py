@@ -33,10 +33,14 @@ def run_hw_fake(args: argparse.Namespace) -> int:
     from mario_tools import launcher as lch
 
     log_dir = Path(args.log_dir) if args.log_dir else Path(tempfile.mkdtemp(prefix="mario-hw-"))
-    spec = lch.LaunchSpec.from_yaml(
-        lch.resolve_launch_file("robot_fake"),
-        {"route.route": args.route, "route.speed_m_s": float(args.speed)},
-        enable=["route", "recorder"])
+    overrides: dict[str, Any] = {"route.route": args.route, "route.speed_m_s": float(args.speed)}
+    try:
+        overrides.update(lch.parse_set(item) for item in getattr(args, "sets", []))
+        spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("robot_fake"), overrides,
+                                        enable=["route", "recorder"])
+    except lch.LaunchError as err:
+        progress(f"mario drive: {err}; nothing started")
+        return 2
     progress(f"mario drive: {args.route} at {args.speed} m/s on the emulated robot "
              f"(hw + fake devices); logs in {log_dir}")
     launcher = lch.Launcher(spec, log_dir)

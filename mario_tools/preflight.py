@@ -51,10 +51,29 @@ def check_route(params: Mapping[str, Any]) -> str | None:
     return None
 
 
+# parameters the VO node declares beside VoParams' fields (mario_vo.vo_node)
+_VO_NODE_ONLY = frozenset({"use_sim_time", "qos_overrides", "camera_in_base", "odom_frame_id",
+                           "base_frame_id", "max_pending", "resume_from_topic"})
+
+
+def check_vo(params: Mapping[str, Any]) -> str | None:
+    """VO's own validation of its parameters (VoParams); the reason it would refuse them."""
+    from mario_vo.errors import VoParamsError
+    from mario_vo.params import VoParams
+
+    values = {k: v for k, v in params.items() if k not in _VO_NODE_ONLY}
+    try:
+        VoParams.from_mapping(values)
+    except (VoParamsError, TypeError, ValueError) as err:
+        return str(err)
+    return None
+
+
 #: node registry name -> checker of its merged ros__parameters
 CHECKS: dict[str, Callable[[Mapping[str, Any]], str | None]] = {
     "twin": check_twin,
     "route": check_route,
+    "vo": check_vo,
 }
 
 

@@ -30,6 +30,9 @@ def _mario(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
     (["--fusion", "nope"], "svo_wo_imu"),
     (["--world", "moon"], "'flat', 'orchard'"),
     (["--camera", "4k"], "'off', 'vga', 'hd720'"),
+    (["--camera", "vga", "--set", "vo.final_huber_px=-1"], "final_huber_px must be"),
+    (["--camera", "vga", "--set", "vo.no_such_parameter=1"], "unknown VO parameters"),
+    (["--set", "final_huber_px=0.5"], "NODE.PARAM=VALUE"),
 ])
 def test_bad_drive_option_fails_at_once_naming_the_accepted_forms(argv, named, tmp_path):
     t0 = time.monotonic()
@@ -55,6 +58,16 @@ def test_preflight_passes_the_packaged_graph_and_catches_unknown_twin_parameters
                                                    enable=["route"])) == []
     problems = parameter_problems(LaunchSpec.from_yaml(path, {"twin.camera_rate": 5.0}))
     assert len(problems) == 1 and "camera_rate_hz" in problems[0]  # the known names listed
+
+
+def test_preflight_runs_vo_own_parameter_validation():
+    path = resolve_launch_file("sim")
+    assert parameter_problems(LaunchSpec.from_yaml(path, {"vo.final_huber_px": 0.5},
+                                                   enable=["vo"])) == []
+    problems = parameter_problems(LaunchSpec.from_yaml(path, {"vo.inlier_threshold_px": 0.0},
+                                                       enable=["vo"]))
+    assert len(problems) == 1 and problems[0].startswith("node 'vo'")
+    assert "inlier_threshold_px" in problems[0]
 
 
 @pytest.mark.slow
