@@ -272,7 +272,8 @@ def run(args: argparse.Namespace) -> int:
     icr_sweep = isinstance(parse_route(args.route, args.speed), IcrSweepRoute)
     monitor = DriveMonitor(record_path=args.record, icr=icr_sweep,
                            avoidance=not args.no_singularity_avoidance,
-                           wait_for_vo=args.camera != "off")
+                           wait_for_vo_s=overrides["twin.wait_for_commands_s"] if camera
+                           else None)
     fault = None
     if getattr(args, "kill", None):
         from mario_tools.drive_fault import NodeKill, parse_kill

@@ -28,9 +28,6 @@ from mario_tools.metrics import Trajectory
 
 _RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 _SENSOR = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
-#: camera drives: the longest the monitor waits for VO before it lets the twin start (the
-#: twin's own start gate in drives, ``twin.wait_for_commands_s``)
-_VO_WAIT_S = 120.0
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
 ESTIMATE_TOPICS = ("/wheel/odom", "/vo/odom", "/vo/odom_corrected", "/vo/odom_filtered",
@@ -67,7 +64,7 @@ class DriveMonitor:
     """Owns a sim-time node that listens to the drive; thread-safe collection."""
 
     def __init__(self, record_path: str | None = None, icr: bool = False,
-                 avoidance: bool | None = None, wait_for_vo: bool = False) -> None:
+                 avoidance: bool | None = None, wait_for_vo_s: float | None = None) -> None:
         self.avoidance = avoidance
         rclpy.init()
         self.node = Node("drive_monitor",
@@ -91,9 +88,10 @@ class DriveMonitor:
         # reached this node's subscription too: VO answers the first pair within
         # milliseconds of the start, and a run under load lost that answer (the drive
         # reported the pair at t = 0.01 unanswered while the twin had heard it).
+        # wait_for_vo_s: camera drives, the longest wait (the twin's own start gate).
         self._gt_sub = None
-        self._gt_not_after = time.monotonic() + _VO_WAIT_S if wait_for_vo else None
-        if not wait_for_vo:
+        self._gt_not_after = time.monotonic() + (wait_for_vo_s or 0.0)
+        if wait_for_vo_s is None:
             self._subscribe_gt()
         for topic in ESTIMATE_TOPICS:
             n.create_subscription(Odometry, topic, lambda m, t=topic: self._on_est(t, m),
@@ -134,7 +132,7 @@ class DriveMonitor:
     def _vo_heard_or_late(self) -> bool:
         """Camera drives: VO's /vo/quality publisher matched (or the twin's gate ran out)."""
         return (self._quality_sub.get_publisher_count() > 0
-                or time.monotonic() > (self._gt_not_after or 0.0))
+                or time.monotonic() > self._gt_not_after)
 
     def _on_gt(self, msg: Odometry) -> None:
         tw = msg.twist.twist

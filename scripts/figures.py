@@ -107,6 +107,12 @@ def _agree(d: dict[str, Any], *keys: str) -> str:
     return f"{max(gaps):.3f} % apart" if gaps else "–"
 
 
+def _kitti_spread(d: dict[str, Any]) -> str:
+    """``vo-eval --seeds``: t_err % / aligned ATE m, each median [min, max]."""
+    return _join(_fmt(_get(d, "kitti.t_err_pct"), "", 3),
+                 _fmt(_get(d, "ate_rmse_aligned_m"), " m", 3))
+
+
 SHORT = ("drive", "--route", "rectangle:2x1")
 #: the camera loop under field conditions: three seeds, not five (each run is ~15 min here)
 ORCHARD_VGA_FIELD = ("drive", "--route", "orchard-loop", "--camera", "vga", "--conditions",
@@ -208,16 +214,14 @@ DATA = (
         quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10")),
     Row("kitti_seeds", ("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--seeds", "5"),
         "the same over RANSAC seeds 0-4: t_err % / ATE aligned m, median [min, max]",
-        lambda d: _join(_fmt(_get(d, "kitti.t_err_pct"), "", 3),
-                        _fmt(_get(d, "ate_rmse_aligned_m"), " m", 3)),
+        _kitti_spread,
         "issue floor 0.45 % / 0.04 m",
         quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10",
                "--seeds", "2")),
     Row("kitti_huber", ("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--seeds", "5",
                         "--set", "final_huber_px=0.5"),
         "the same with the Huber-weighted final fit (opt-in, docs/vo.md)",
-        lambda d: _join(_fmt(_get(d, "kitti.t_err_pct"), "", 3),
-                        _fmt(_get(d, "ate_rmse_aligned_m"), " m", 3)),
+        _kitti_spread,
         "issue floor 0.45 % / 0.04 m",
         quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10",
                "--seeds", "2", "--set", "final_huber_px=0.5")),
