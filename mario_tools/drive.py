@@ -161,17 +161,16 @@ def fusion_config_path(name: str) -> Path:
     return Path(mario_fusion.__file__).parent / "config" / f"{name}.yaml"
 
 
-def _fusion_params(name: str) -> dict[str, Any]:
-    import mario_fusion
-    from mario_tools.launcher import read_params_file
-
-    folder = Path(mario_fusion.__file__).parent / "config"
-    path = folder / f"{name}.yaml"
+def _fusion_file(name: str) -> Path:
+    """The fusion node's whole parameter file for ``--fusion NAME``. It replaces the launch
+    file's own (wo_imu.yaml): merged over it as overrides, wo_imu's ``odom0_differential`` and
+    ``imu0_relative`` leaked into every camera drive's svo_wo_imu until 22 Dec."""
+    path = fusion_config_path(name)
     if not path.is_file():
-        known = ", ".join(sorted(p.stem for p in folder.glob("*.yaml")))
-        msg = f"no fusion config {name!r} in {folder}; known: {known}"
+        known = ", ".join(sorted(p.stem for p in path.parent.glob("*.yaml")))
+        msg = f"no fusion config {name!r} in {path.parent}; known: {known}"
         raise DriveOptionError(msg)
-    return {f"fusion.{k}": v for k, v in read_params_file(path).items()}
+    return path
 
 
 class DriveOptionError(ValueError):
@@ -235,8 +234,9 @@ def run(args: argparse.Namespace) -> int:
             fusion_cfg = gps_drive_setup(args, camera, overrides, enable)
         if camera:
             enable.append("vo")
+        params_files = {}
         try:
-            overrides.update(_fusion_params(fusion_cfg))
+            params_files["fusion"] = _fusion_file(fusion_cfg)
             # in lockstep: a filter cycle on every other tick, answered before the twin goes
             # on (at 30 Hz its cycles fell on ticks that depended on how far it lagged)
             overrides["fusion.frequency"] = 50.0
@@ -252,7 +252,8 @@ def run(args: argparse.Namespace) -> int:
         enable += drift_on
         overrides.update(lch.parse_set(item) for item in args.sets)  # the user's word last
         spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides,
-                                        enable=enable, disable=drift_off)
+                                        enable=enable, disable=drift_off,
+                                        params_files=params_files)
         problems = spec.problems() + parameter_problems(spec)
         if problems:
             raise DriveOptionError("; ".join(problems))

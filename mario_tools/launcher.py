@@ -202,13 +202,16 @@ class LaunchSpec:
     @classmethod
     def from_yaml(cls, path: str | Path, overrides: Mapping[str, Any] | None = None, *,
                   enable: Iterable[str] = (), disable: Iterable[str] = (),
-                  viz: bool = False) -> LaunchSpec:
+                  viz: bool = False,
+                  params_files: Mapping[str, str | Path] | None = None) -> LaunchSpec:
         """Read and validate a launch description.
 
         ``overrides`` sets node parameters, as ``{"node.param": value}`` or
         ``{"node": {"param": value}}``; ``enable`` / ``disable`` switch entries on or off;
         ``viz`` applies the file's ``viz:`` section (its parameters, and its nodes switched
-        on). Errors name the file and key.
+        on); ``params_files`` (``{"node": path}``) replaces an entry's ``params_file``, so
+        the node reads that file alone (overrides still apply on top) and nothing of the
+        launch file's own file leaks in. Errors name the file and key.
         """
         path = Path(path)
         try:
@@ -219,12 +222,14 @@ class LaunchSpec:
         except yaml.YAMLError as err:
             msg = f"launch file {path} is not valid YAML: {err}"
             raise LaunchFileError(msg) from None
-        return cls.from_dict(raw, path, overrides, enable=enable, disable=disable, viz=viz)
+        return cls.from_dict(raw, path, overrides, enable=enable, disable=disable, viz=viz,
+                             params_files=params_files)
 
     @classmethod
     def from_dict(cls, raw: Any, path: Path, overrides: Mapping[str, Any] | None = None, *,
                   enable: Iterable[str] = (), disable: Iterable[str] = (),
-                  viz: bool = False) -> LaunchSpec:
+                  viz: bool = False,
+                  params_files: Mapping[str, str | Path] | None = None) -> LaunchSpec:
         """Validate an already parsed launch description (``path`` is for messages)."""
         if not isinstance(raw, dict):
             msg = f"{path}: a launch file is a mapping with a 'nodes' key, got {type(raw).__name__}"
@@ -266,6 +271,9 @@ class LaunchSpec:
         disable = set(disable)
         for key in enable | disable:
             _known_key(key, per_node, path, f"enable/disable {key}")
+        for key, file in (params_files or {}).items():
+            _known_key(key, per_node, path, f"params_files {key}")
+            entries = {**entries, key: {**entries[key], "params_file": str(file)}}
         specs = []
         for key, entry in entries.items():
             key = str(key)

@@ -20,12 +20,17 @@
     static_transforms:
       imu_link: [-0.16, -0.05, 0.51, 0.0, 0.0, 0.0]
     two_d_mode: false
+    # VO and WO both as motion (differenced poses: T_prev⁻¹ T_k, a body velocity), the heading
+    # from the IMU. Fused as an absolute position, VO wins outright (its pose covariance is
+    # mm) and the filter is VO and nothing else; and beside GPS two absolute sources that
+    # drift differently pull the estimate between them (robot_localization warns too).
+    # Every camera drive since the drive first fused VO ran these settings (they leaked in
+    # from wo_imu.yaml until 22 Dec; docs/fusion.md, *Which settings the drives ran*).
     odom0: /vo/odom
+    odom0_differential: true
     odom0_config: [true, true, true,  false, false, false,
                   false, false, false,  false, false, false,  false, false, false]
     odom0_queue_size: 10
-    # WO as motion (differenced poses), VO as the absolute position: two absolute sources that
-    # drift differently would pull the estimate between them (robot_localization warns too).
     odom1: /wheel/odom
     odom1_differential: true
     odom1_config: [true, true, false,  false, false, false,
@@ -36,3 +41,4 @@
                   false, false, false,  false, false, false,  false, false, false]
     imu0_queue_size: 10
     imu0_remove_gravitational_acceleration: true
+    imu0_relative: true         # the first AHRS yaw is the zero, as in wo_imu.yaml

@@ -7,6 +7,10 @@ import subprocess
 import sys
 
 import pytest
+import yaml
+
+from mario_tools.drive import fusion_config_path
+from mario_tools.launcher import read_params_file
 
 pytestmark = pytest.mark.slow
 
@@ -20,7 +24,7 @@ def test_short_camera_drive_reports_the_issue_figures(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:4x2",
          "--speed", "0.5", "--camera", "vga", "--camera-rate", "5", "--timeout", "780",
-         "--json", "--report", str(report)],
+         "--json", "--report", str(report), "--log-dir", str(tmp_path / "logs")],
         capture_output=True, text=True, timeout=840, check=False)  # < the test's 900 s
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [line for line in proc.stdout.splitlines() if line.strip()]
@@ -44,6 +48,11 @@ def test_short_camera_drive_reports_the_issue_figures(tmp_path):
         assert (report / name).stat().st_size > 10_000  # a real plot, not an empty canvas
     assert json.loads((report / "drive.json").read_text())["distance_m"] == pytest.approx(
         result["distance_m"])
+    # the fusion node ran svo_wo_imu.yaml as written, with only the drive's 50 Hz on top
+    # (until 22 Dec the launch file's wo_imu.yaml leaked its differential / relative flags in)
+    ran = yaml.safe_load((tmp_path / "logs" / "params" / "fusion.yaml").read_text())
+    shipped = read_params_file(fusion_config_path("svo_wo_imu"))
+    assert ran["/**"]["ros__parameters"] == {**shipped, "frequency": 50.0}
 
 
 @pytest.mark.timeout(600)

@@ -119,6 +119,23 @@ def test_parameter_precedence_file_then_sim_time_then_entry_then_overrides(tmp_p
     }}}
 
 
+def test_a_replaced_params_file_is_read_alone_and_overrides_still_apply(tmp_path):
+    """``params_files`` swaps an entry's file: nothing of the launch file's own file leaks
+    in. Merged as overrides over it, wo_imu.yaml's ``odom0_differential`` once ran in every
+    camera drive that named svo_wo_imu.yaml."""
+    own = _write(tmp_path, "/**:\n  ros__parameters: {odom0: /wheel/odom, "
+                           "odom0_differential: true, rate_hz: 1.0}\n", "own.yaml")
+    chosen = _write(tmp_path, "/**:\n  ros__parameters: {odom0: /vo/odom}\n", "chosen.yaml")
+    path = _write(tmp_path, f"nodes: {{fusion: {{node: fusion, params_file: {own}}}}}")
+    spec = LaunchSpec.from_yaml(path, {"fusion.rate_hz": 50.0},
+                                params_files={"fusion": chosen})
+    assert spec.node("fusion").params_file == chosen
+    assert spec.node("fusion").parameter_yaml()["/**"]["ros__parameters"] == {
+        "odom0": "/vo/odom", "rate_hz": 50.0, "use_sim_time": False}
+    with pytest.raises(LaunchFileError, match="params_files vo names no node"):
+        LaunchSpec.from_yaml(path, params_files={"vo": chosen})
+
+
 def test_a_single_section_applies_whatever_its_key(tmp_path):
     params = _write(tmp_path, "base_controller:\n  ros__parameters: {k: 4}\n", "p.yaml")
     text = f"nodes: {{b: {{node: base, params_file: {params}}}}}"

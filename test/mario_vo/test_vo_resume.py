@@ -1,9 +1,11 @@
 """A respawned VO node resumes from the fused pose (a fresh one starts at the odom origin
 and does not listen to it: test_vo_node.py).
 
-Fusion takes VO as an absolute position (svo_wo_imu.yaml): a VO that came back from a crash
-at the origin would drag the estimate there. Real DDS: the node in its own process, the
-launcher's respawn counter in its environment, /odometry/filtered published beside it.
+Fusion takes VO's poses as motion (svo_wo_imu.yaml: differenced, T_prev⁻¹ T_k): a VO that
+came back from a crash at the origin would turn the jump from its last pose to the origin
+into one huge velocity; an absolute-position configuration (svo_imu.yaml) would be dragged
+there. Real DDS: the node in its own process, the launcher's respawn counter in its
+environment, /odometry/filtered published beside it.
 """
 
 from __future__ import annotations
