@@ -18,6 +18,9 @@
     two_d_mode: false
     odometry_topic: /vo/odom_filtered
     odom0: /vo/odom_corrected
-    odom0_config: [true, true, true,  false, false, false,
+    # the pose whole (x, y, z and roll, pitch, yaw): svo_wo_imu.yaml differences the poses it
+    # is given (T_prev⁻¹ T_k), so a track with an unestimated, constant orientation would
+    # turn every step after a corner the wrong way
+    odom0_config: [true, true, true,  true, true, true,
                   false, false, false,  false, false, false,  false, false, false]
     odom0_queue_size: 10

@@ -117,7 +117,8 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
     ("svo_wo_imu.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
                          "odom1": ("/wheel/odom", ["x", "y"]),
                          "imu0": ("/imu/data", ["roll", "pitch", "yaw"])}),
-    ("svo_filtered.yaml", {"odom0": ("/vo/odom_corrected", ["x", "y", "z"])}),
+    ("svo_filtered.yaml", {"odom0": ("/vo/odom_corrected",
+                                     ["x", "y", "z", "roll", "pitch", "yaw"])}),
 ])
 def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
     names = ["x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
@@ -127,5 +128,9 @@ def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
     got = {s.name: (s.topic, [names[i] for i, m in enumerate(s.mask) if m]) for s in cfg.sensors}
     assert got == sources
     assert cfg.two_d_mode == name.startswith("wo_imu")
+    if name.startswith("svo_wo_imu"):  # VO and WO as motion, GPS (if any) the one absolute
+        assert {s.name: s.differential for s in cfg.sensors if s.kind.value == "odom"} == {
+            n: n != "odom2" for n in sources if n.startswith("odom")}
+        assert cfg.sensor("imu0").relative
     if "imu0" in sources:  # the twin's IMU mount (DESIGN.md §1)
         assert cfg.static_transforms["imu_link"].translation_m == (-0.16, -0.05, 0.51)

@@ -53,10 +53,13 @@ def test_vo_silence_warns_once_each_way_and_z_is_held() -> None:
     silent_s = core.events[0][2]
     assert 1.0 < silent_s < 1.2
     # While VO is silent nothing measures z or vz: vz is held at 0, so z stays where VO left
-    # it (VO's own 1 cm/s drift put it near 0.2 m) instead of running on the last rate.
+    # it instead of running on the last rate (0.76 m without the hold). It moves only with
+    # the body velocity turned by the estimated pitch: over the 15 m driven meanwhile, the
+    # IMU's 2 mrad pitch noise per sample bounds that at 15 m x 2 mrad = 3 cm.
     during = (times > _VO_DIES_S + 1.5) & (times < _VO_BACK_S)
     z = states[during, 2]
-    assert abs(z[-1] - z[0]) < 0.02, (z[0], z[-1])
+    driven_m = 0.4 * (times[during][-1] - times[during][0])
+    assert abs(z[-1] - z[0]) < driven_m * 0.002, (z[0], z[-1])
     assert np.all(states[during, 8] == 0.0)  # vz held
     assert core.stats.held == []  # released when VO came back
     # x is still tracked by the wheels meanwhile.
