@@ -234,7 +234,7 @@ def run(args: argparse.Namespace) -> int:
             fusion_cfg = gps_drive_setup(args, camera, overrides, enable)
         if camera:
             enable.append("vo")
-        params_files = {}
+        params_files: dict[str, Path] = {}
         try:
             params_files["fusion"] = _fusion_file(fusion_cfg)
             # in lockstep: a filter cycle on every other tick, answered before the twin goes
