@@ -14,24 +14,21 @@ from __future__ import annotations
 import argparse
 import json
 
-import numpy as np
 import yaml
 
 from mario_fusion.bag_records import records_from_bag
 from mario_fusion.config import load_params_file, parse_params
 from mario_fusion.offline import run_filter
 from mario_tools.drive import fusion_config_path
-from mario_tools.evaluate import trajectories_from_bag
+from mario_tools.drive_metrics import estimate_drift
+from mario_tools.evaluate import trajectories_from_bag, trajectory_from_states
+from mario_tools.metrics import Trajectory, path_length_m
 
 
-def _rmse(gt, t_s: np.ndarray, xyz: np.ndarray) -> tuple[float, float]:
-    """(2-D, 3-D) position RMSE of a track against ground truth at its own stamps, m."""
-    order = np.argsort(t_s, kind="stable")
-    t_s, xyz = t_s[order], xyz[order]
-    g = gt.at(np.clip(t_s, gt.t_s[0], gt.t_s[-1])).xyz
-    e2 = np.hypot(xyz[:, 0] - g[:, 0], xyz[:, 1] - g[:, 1])
-    e3 = np.linalg.norm(xyz - g, axis=1)
-    return round(float(np.sqrt(np.mean(e2 ** 2))), 3), round(float(np.sqrt(np.mean(e3 ** 2))), 3)
+def _rmse(gt: Trajectory, est: Trajectory) -> tuple[float, float]:
+    """(2-D, 3-D) average drift of ``est`` against ground truth (eq 6.6, as drives report), m."""
+    d = estimate_drift(gt, est, path_length_m(gt.xyz))
+    return round(d["rmse_2d_m"], 3), round(d["rmse_3d_m"], 3)
 
 
 def main() -> int:
@@ -53,9 +50,9 @@ def main() -> int:
         row: dict = {"bag": bag, "config": a.config, "set": a.sets}
         for key in ("wheel_odom", "vo", "fused"):
             if key in est:
-                row[key] = _rmse(gt, est[key].t_s, est[key].xyz)
+                row[key] = _rmse(gt, est[key])
         t_s, states, _ = run_filter(config, records_from_bag(bag, config))
-        row["offline"] = _rmse(gt, t_s, states[:, :3])
+        row["offline"] = _rmse(gt, trajectory_from_states(t_s, states))
         print(json.dumps(row), flush=True)
     return 0
 

@@ -25,7 +25,7 @@
     # mm) and the filter is VO and nothing else; and beside GPS two absolute sources that
     # drift differently pull the estimate between them (robot_localization warns too).
     # Every camera drive since the drive first fused VO ran these settings (they leaked in
-    # from wo_imu.yaml until 22 Dec; docs/fusion.md, *Which settings the drives ran*).
+    # from wo_imu.yaml until 22 Dec; docs/fusion.md, *Which settings the camera drives ran*).
     odom0: /vo/odom
     odom0_differential: true
     odom0_config: [true, true, true,  false, false, false,
