@@ -26,6 +26,7 @@ from mario_fusion.ekf import (
 )
 from mario_fusion.errors import FusionConfigError
 from mario_fusion.geometry import rotation_from_rpy
+from mario_fusion.heading_bias import HeadingBiasConfig, parse_heading_bias
 
 _DEFAULT_FREQUENCY_HZ = 30.0
 _DEFAULT_GRAVITY_MPS2 = 9.80665
@@ -139,6 +140,8 @@ class FusionConfig:
     alpha: float = 0.001
     kappa: float = 0.0
     beta: float = 2.0
+    #: *here*: the heading filter with bias states (heading_bias.*; None: not used).
+    heading_bias: HeadingBiasConfig | None = None
     unknown_parameters: tuple[str, ...] = ()
     ignored_parameters: tuple[str, ...] = ()
     warnings: tuple[str, ...] = ()
@@ -447,6 +450,16 @@ def parse_params(params: Mapping[str, Any]) -> FusionConfig:
            "kappa": _float("kappa", get("kappa", 0.0)),
            "beta": _float("beta", get("beta", 2.0), nonneg=True)}
 
+    heading_bias = parse_heading_bias(p, [s.name for s in sensors])
+    if heading_bias is not None:
+        used.update(k for k in p if k.startswith("heading_bias."))
+        source = next(s for s in sensors if s.name == heading_bias.heading_source)
+        if not (source.relative and source.mask[5]):
+            msg = (f"heading_bias.heading_source {source.name} must fuse its yaw relative "
+                   f"({source.name}_relative: true, yaw in {source.name}_config): the "
+                   "filter's heading starts at the odom frame's zero")
+            raise FusionConfigError(msg)
+
     ignored = sorted(k for k in p if k not in used and k.split(".")[0] in _IGNORED_GLOBAL)
     unknown = sorted(k for k in p if k not in used and k not in ignored)
     if "use_control" in p and _bool("use_control", p["use_control"]):
@@ -461,7 +474,7 @@ def parse_params(params: Mapping[str, Any]) -> FusionConfig:
         initial_covariance=initial_cov, initial_state=initial_state, sensors=tuple(sensors),
         static_transforms=transforms, unknown_parameters=tuple(unknown),
         ignored_parameters=tuple(ignored), warnings=tuple(notes), filter_type=filter_type,
-        **ukf, **scalars,
+        heading_bias=heading_bias, **ukf, **scalars,
     )
 
 

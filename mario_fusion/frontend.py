@@ -124,9 +124,11 @@ class SensorFrontEnd:
             hit = self._frames[key] = (R, t)
         return hit
 
-    def _body_transform(self, frame: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def body_transform(self, frame: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """base_link_R_frame and the frame's origin in base_link (identity for base_link)."""
         return self._cached("body", frame)
+
+    _body_transform = body_transform
 
     def _world_transform(self, frame: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """world_R_frame and the frame's origin in the world frame (identity for world_frame)."""

@@ -40,6 +40,7 @@ from mario_fusion.ekf import (
     VX,
     VY,
     VYAW,
+    YAW,
     Ekf,
     Measurement,
     validated,
@@ -47,7 +48,14 @@ from mario_fusion.ekf import (
 from mario_fusion.errors import MeasurementError
 from mario_fusion.frontend import SensorFrontEnd, force_two_d, frontends_for
 from mario_fusion.geometry import rotation_from_quaternion, rpy_from_rotation
-from mario_fusion.measurements import AnyMeasurement, PoseMeasurement
+from mario_fusion.heading_bias import HeadingBiasFilter
+from mario_fusion.measurements import (
+    AnyMeasurement,
+    ImuMeasurement,
+    OdometryMeasurement,
+    PoseMeasurement,
+    TwistMeasurement,
+)
 
 _TIME_EPS_S = 1e-9
 #: s of silence after which a source without ``<src>_timeout`` counts as silent.
@@ -131,6 +139,19 @@ def merge_parts(sensor: str, parts: list[Measurement]) -> list[Measurement]:
     return [Measurement(source=sensor, time_s=parts[0].time_s, z=z, covariance=cov, mask=mask)]
 
 
+def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd) -> float | None:
+    """The body z rate a record carries (rad/s): odometry and twist rates, the gyro's."""
+    if isinstance(record, (OdometryMeasurement, TwistMeasurement)):
+        w = np.asarray(record.angular_velocity_radps, dtype=np.float64)
+    elif isinstance(record, ImuMeasurement):
+        w = np.asarray(record.angular_velocity_radps, dtype=np.float64)
+        R, _ = fe.body_transform(record.frame_id)
+        w = R @ w
+    else:
+        return None
+    return float(w[2]) if w.shape == (3,) and np.isfinite(w).all() else None
+
+
 class FusionCore:
     """Queue, history, front ends and the EKF for one :class:`FusionConfig`."""
 
@@ -146,6 +167,9 @@ class FusionCore:
             self.ekf = Ekf(config.process_noise_matrix, config.initial_covariance_matrix,
                            two_d_mode=config.two_d_mode)
         self.frontends: dict[str, SensorFrontEnd] = frontends_for(config)
+        #: The heading filter with bias states (docs/fusion.md), when configured.
+        self.heading: HeadingBiasFilter | None = (
+            HeadingBiasFilter(config.heading_bias) if config.heading_bias is not None else None)
         self.stats = FusionStats()
         self._seq = itertools.count()
         self._observes = {s.name: _observed_members(s) for s in config.sensors if any(s.mask)}
@@ -167,6 +191,8 @@ class FusionCore:
         self._last_now_s = -math.inf
         for fe in self.frontends.values():
             fe.reset()
+        if self.heading is not None:
+            self.heading.reset()
 
     def reset(self) -> None:
         """Forget everything (time jumped backwards): state, queue, history, relative zeros."""
@@ -220,6 +246,8 @@ class FusionCore:
             if self.config.two_d_mode:
                 for m in parts:
                     force_two_d(m.z, m.covariance, m.mask)
+            if self.heading is not None:
+                self._heading_filter(record, parts)
             measurements = [validated(m) for m in parts]
         except MeasurementError as err:
             self._invalid(err.reason, str(err))
@@ -233,6 +261,29 @@ class FusionCore:
         for m in measurements:
             heapq.heappush(self._queue, (m.time_s, next(self._seq), m))
         return True
+
+    def _heading_filter(self, record: AnyMeasurement, parts: list[Measurement]) -> None:
+        """Feed the heading filter; put its heading in place of the AHRS's relative yaw.
+
+        Runs on records the front end accepted, in arrival order (the EKF's re-filtering
+        of lagged data does not rewind it; docs/fusion.md).
+        """
+        hb = self.heading
+        assert hb is not None
+        name = record.sensor
+        if name in hb.config.sensors[1:]:
+            rate = _yaw_rate(record, self.frontends[name])
+            if rate is not None:
+                hb.add_rate(name, float(record.stamp_s), rate)
+        if name != hb.config.heading_source:
+            return
+        for m in parts:
+            if m.mask[YAW]:
+                psi, var = hb.add_heading(m.time_s, float(m.z[YAW]))
+                m.z[YAW] = psi
+                m.covariance[YAW, :] = 0.0
+                m.covariance[:, YAW] = 0.0
+                m.covariance[YAW, YAW] = var
 
     def _invalid(self, reason: str, message: str) -> None:
         self.stats.invalid[reason] = self.stats.invalid.get(reason, 0) + 1

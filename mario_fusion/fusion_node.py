@@ -93,6 +93,10 @@ class FusionNode(Node):
             log.warning("publish_tf is true but tf2 is not available here: no transform is "
                         "broadcast; the estimate is on /odometry/filtered")
         self.core = FusionCore(cfg)
+        if cfg.heading_bias is not None:
+            hb = cfg.heading_bias
+            log.info(f"heading_bias: {hb.heading_source}'s yaw through the heading filter with "
+                     f"bias states; yaw rates from {', '.join(r.sensor for r in hb.rate_sources)}")
         self._reported: dict[str, int] = {}
         self._subs = []
         for sensor in cfg.sensors:

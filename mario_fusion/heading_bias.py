@@ -1,0 +1,275 @@
+"""A heading filter with bias states: the AHRS's wandering yaw error and each yaw rate's bias.
+
+robot_localization's 15-member state has no place for a sensor's correlated error, and
+docs/fusion.md (*Never worse than the best source*) measured what that costs: a white-noise
+filter can only choose between the AHRS heading (absolute, but wandering by ~1° over
+minutes) and the integrated wheel heading (exact at the start, but drifting with the
+imperfect robot's yaw-rate bias). Neither choice is right in both the ideal and the field
+twin. This module is the missing piece, a small linear Kalman filter over
+
+    x = [ψ, ω, b_a, c, b_1 … b_n]
+
+ψ the heading in the odom frame (rad), ω the yaw rate (rad/s, a random walk driven by the
+robot's yaw acceleration), b_a the AHRS's yaw error (first-order Gauss-Markov: the error
+model of thesis eqs 4.1–4.2 applied to the heading, stationary σ and time constant τ from
+the sensor's specification), c the AHRS's error at its relative zero (a constant: the
+filter's odom frame starts at the first AHRS reading, so the relative yaw is ψ + b_a − c),
+and b_i the bias of the i-th yaw-rate source (wheel odometry, gyro), each a random walk.
+
+Measurements: the AHRS yaw relative to its first sample, z = ψ + b_a − c + n; each rate
+source, z_i = ω + b_i + n_i. The filter runs in arrival order beside the EKF
+(:class:`mario_fusion.fusion.FusionCore` calls it) and the EKF fuses its heading in place of
+the raw AHRS yaw, with its variance. Pure numpy; no ROS import.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from mario_fusion.errors import FusionConfigError
+from mario_fusion.geometry import wrap_angles
+
+_PSI, _OMEGA, _BIAS_A, _ZERO = 0, 1, 2, 3
+_FIRST_RATE = 4
+#: The heading's variance floor when handed to the EKF (rad²).
+_MIN_HEADING_VARIANCE = 1e-8
+
+
+@dataclass(frozen=True)
+class RateSource:
+    """One yaw-rate input: ``sensor`` (``"odom0"``: its twist's z rate; ``"imu0"``: the gyro's z).
+
+    ``noise_radps``: white noise per sample (rad/s); ``bias_walk``: the bias's random-walk
+    intensity ((rad/s)²/s); ``bias_sigma_radps``: the bias's initial standard deviation.
+    """
+
+    sensor: str
+    noise_radps: float
+    bias_walk: float
+    bias_sigma_radps: float
+
+
+@dataclass(frozen=True)
+class HeadingBiasConfig:
+    """The heading filter's parameters (``heading_bias.*`` in a fusion file; docs/fusion.md).
+
+    ``heading_source`` names the IMU whose yaw (fused relative) gets the bias state;
+    ``bias_sigma_rad`` / ``bias_tau_s``: the AHRS yaw error's stationary σ and time
+    constant; ``noise_rad``: its white noise per sample; ``yaw_acceleration_noise``: the
+    intensity of the yaw rate's random walk ((rad/s²)²·s).
+    """
+
+    heading_source: str
+    rate_sources: tuple[RateSource, ...]
+    bias_sigma_rad: float = 0.015
+    bias_tau_s: float = 120.0
+    noise_rad: float = 0.006
+    yaw_acceleration_noise: float = 1.0
+
+    @property
+    def sensors(self) -> tuple[str, ...]:
+        """Every source the filter listens to."""
+        return (self.heading_source, *(r.sensor for r in self.rate_sources))
+
+
+def _positive(name: str, value: Any, allow_zero: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        msg = f"{name} must be a number, got {value!r}"
+        raise FusionConfigError(msg) from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
+        msg = f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}"
+        raise FusionConfigError(msg)
+    return v
+
+
+def _list(name: str, value: Any, n: int) -> list[Any]:
+    items = list(value) if isinstance(value, (list, tuple)) else [value]
+    if len(items) != n:
+        msg = f"{name} must have one entry per rate source ({n}), got {value!r}"
+        raise FusionConfigError(msg)
+    return items
+
+
+#: The ``heading_bias.*`` parameter names (flattened), with their meaning for errors.
+HEADING_BIAS_PARAMETERS = (
+    "heading_source", "bias_sigma", "bias_tau", "noise", "yaw_acceleration_noise",
+    "rate_sources", "rate_noise", "rate_bias_walk", "rate_bias_sigma",
+)
+
+
+def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingBiasConfig | None:
+    """The config from flattened ``heading_bias.NAME`` parameters, or None when absent.
+
+    ``sensors`` are the configured source names; each name here must be one of them.
+    Raises :class:`FusionConfigError` on a bad or missing value.
+    """
+    prefix = "heading_bias."
+    given = {k[len(prefix):]: v for k, v in p.items() if k.startswith(prefix)}
+    if not given:
+        return None
+    unknown = sorted(set(given) - set(HEADING_BIAS_PARAMETERS))
+    if unknown:
+        msg = (f"unknown heading_bias parameters {unknown}; known: "
+               f"{list(HEADING_BIAS_PARAMETERS)}")
+        raise FusionConfigError(msg)
+    for key in ("heading_source", "rate_sources"):
+        if key not in given:
+            msg = f"heading_bias.{key} is required when heading_bias is configured"
+            raise FusionConfigError(msg)
+    heading = str(given["heading_source"])
+    names = [str(s) for s in _list("heading_bias.rate_sources", given["rate_sources"],
+                                   len(given["rate_sources"])
+                                   if isinstance(given["rate_sources"], (list, tuple)) else 1)]
+    for name in (heading, *names):
+        if name not in sensors:
+            msg = f"heading_bias names source {name!r}, which is not configured ({list(sensors)})"
+            raise FusionConfigError(msg)
+    if not heading.startswith("imu"):
+        msg = f"heading_bias.heading_source must be an IMU source (imuN), got {heading!r}"
+        raise FusionConfigError(msg)
+    if len(set(names)) != len(names) or not names:
+        msg = f"heading_bias.rate_sources must name distinct sources, got {names}"
+        raise FusionConfigError(msg)
+    n = len(names)
+    noise = _list("heading_bias.rate_noise", given.get("rate_noise", [0.01] * n), n)
+    walk = _list("heading_bias.rate_bias_walk", given.get("rate_bias_walk", [1e-7] * n), n)
+    sigma = _list("heading_bias.rate_bias_sigma", given.get("rate_bias_sigma", [0.005] * n), n)
+    rates = tuple(
+        RateSource(name, _positive(f"heading_bias.rate_noise[{i}]", noise[i]),
+                   _positive(f"heading_bias.rate_bias_walk[{i}]", walk[i], allow_zero=True),
+                   _positive(f"heading_bias.rate_bias_sigma[{i}]", sigma[i], allow_zero=True))
+        for i, name in enumerate(names))
+    return HeadingBiasConfig(
+        heading_source=heading, rate_sources=rates,
+        bias_sigma_rad=_positive("heading_bias.bias_sigma", given.get("bias_sigma", 0.015)),
+        bias_tau_s=_positive("heading_bias.bias_tau", given.get("bias_tau", 120.0)),
+        noise_rad=_positive("heading_bias.noise", given.get("noise", 0.006)),
+        yaw_acceleration_noise=_positive("heading_bias.yaw_acceleration_noise",
+                                         given.get("yaw_acceleration_noise", 1.0)),
+    )
+
+
+class HeadingBiasFilter:
+    """The linear Kalman filter of the module docstring, fed in arrival order."""
+
+    def __init__(self, config: HeadingBiasConfig) -> None:
+        self.config = config
+        self._rate_index = {r.sensor: _FIRST_RATE + i for i, r in enumerate(config.rate_sources)}
+        self.size = _FIRST_RATE + len(config.rate_sources)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything; the next heading sample is the relative zero again."""
+        cfg = self.config
+        self.state = np.zeros(self.size)
+        P = np.zeros((self.size, self.size))
+        P[_PSI, _PSI] = 0.0                 # the odom frame's heading is 0 at the start
+        P[_OMEGA, _OMEGA] = 1.0
+        s2 = cfg.bias_sigma_rad ** 2
+        P[_BIAS_A, _BIAS_A] = s2
+        P[_BIAS_A, _ZERO] = P[_ZERO, _BIAS_A] = s2
+        P[_ZERO, _ZERO] = s2 + cfg.noise_rad ** 2
+        for r in cfg.rate_sources:
+            i = self._rate_index[r.sensor]
+            P[i, i] = r.bias_sigma_radps ** 2
+        self.covariance = P
+        self.time_s = math.nan
+        self.started = False
+
+    @property
+    def heading_rad(self) -> float:
+        """ψ, the heading in the odom frame (rad)."""
+        return float(self.state[_PSI])
+
+    @property
+    def heading_variance(self) -> float:
+        """Var(ψ) (rad²), floored for the EKF."""
+        return max(float(self.covariance[_PSI, _PSI]), _MIN_HEADING_VARIANCE)
+
+    @property
+    def ahrs_error_rad(self) -> float:
+        """The estimated error of the relative AHRS yaw, b_a − c (rad)."""
+        return float(self.state[_BIAS_A] - self.state[_ZERO])
+
+    def rate_bias(self, sensor: str) -> float:
+        """The estimated bias of a rate source (rad/s)."""
+        return float(self.state[self._rate_index[sensor]])
+
+    def _predict(self, time_s: float) -> None:
+        if math.isnan(self.time_s):
+            self.time_s = time_s
+            return
+        dt = time_s - self.time_s
+        if dt <= 0.0:
+            return  # out of arrival order by a sample: fused at the filter's time
+        cfg = self.config
+        F = np.eye(self.size)
+        F[_PSI, _OMEGA] = dt
+        phi = math.exp(-dt / cfg.bias_tau_s)
+        F[_BIAS_A, _BIAS_A] = phi
+        Q = np.zeros((self.size, self.size))
+        q = cfg.yaw_acceleration_noise
+        Q[_PSI, _PSI] = q * dt ** 3 / 3.0
+        Q[_PSI, _OMEGA] = Q[_OMEGA, _PSI] = q * dt ** 2 / 2.0
+        Q[_OMEGA, _OMEGA] = q * dt
+        Q[_BIAS_A, _BIAS_A] = cfg.bias_sigma_rad ** 2 * (1.0 - phi * phi)
+        for r in cfg.rate_sources:
+            i = self._rate_index[r.sensor]
+            Q[i, i] = r.bias_walk * dt
+        self.state = F @ self.state
+        self.covariance = F @ self.covariance @ F.T + Q
+        self.time_s = time_s
+
+    def _correct(self, H: NDArray[np.float64], z: float, r: float, angle: bool) -> None:
+        P = self.covariance
+        innovation = z - float(H @ self.state)
+        if angle:
+            innovation = float(wrap_angles(np.array([innovation]))[0])
+        PHt = P @ H
+        s = float(H @ PHt) + r
+        K = PHt / s
+        self.state = self.state + K * innovation
+        IKH = np.eye(self.size) - np.outer(K, H)
+        self.covariance = IKH @ P @ IKH.T + r * np.outer(K, K)
+
+    def add_rate(self, sensor: str, stamp_s: float, rate_radps: float) -> None:
+        """A yaw-rate sample of a configured rate source (ignored before the heading zero)."""
+        if not self.started or not math.isfinite(rate_radps):
+            return
+        self._predict(stamp_s)
+        H = np.zeros(self.size)
+        H[_OMEGA] = 1.0
+        H[self._rate_index[sensor]] = 1.0
+        noise = self.config.rate_sources[self._rate_index[sensor] - _FIRST_RATE].noise_radps
+        self._correct(H, rate_radps, noise * noise, angle=False)
+
+    def add_heading(self, stamp_s: float, relative_yaw_rad: float) -> tuple[float, float]:
+        """An AHRS yaw relative to its first sample; the filtered (ψ, Var ψ) after it.
+
+        The first sample starts the filter: it is the relative zero and carries no
+        information about ψ.
+        """
+        if not self.started:
+            self.started = True
+            self.time_s = stamp_s
+            return self.heading_rad, self.heading_variance
+        self._predict(stamp_s)
+        if math.isfinite(relative_yaw_rad):
+            H = np.zeros(self.size)
+            H[_PSI] = H[_BIAS_A] = 1.0
+            H[_ZERO] = -1.0
+            self._correct(H, relative_yaw_rad, self.config.noise_rad ** 2, angle=True)
+        self.state[_PSI] = float(wrap_angles(np.array([self.state[_PSI]]))[0])
+        return self.heading_rad, self.heading_variance
+
+
+__all__ = ["HEADING_BIAS_PARAMETERS", "HeadingBiasConfig", "HeadingBiasFilter", "RateSource",
+           "parse_heading_bias"]

@@ -1,0 +1,173 @@
+"""The heading filter with bias states: it learns a wheel yaw-rate bias the AHRS reveals.
+
+Synthetic drives with known errors, drawn from the twin's own sensor models
+(mario_sim.sensor_models: the AHRS's Gauss-Markov yaw error and the gyro's bias), so the
+golden figures are physics: a constant yaw-rate bias integrates linearly, the AHRS error
+is bounded by its stationary σ.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mario_fusion.config import parse_params
+from mario_fusion.errors import FusionConfigError
+from mario_fusion.heading_bias import HeadingBiasConfig, HeadingBiasFilter, parse_heading_bias
+from mario_fusion.measurements import ImuMeasurement, OdometryMeasurement
+from mario_fusion.offline import run_filter
+from mario_sim.sensor_models import GaussMarkov, ImuNoise
+
+RATE_HZ = 50.0
+AHRS = ImuNoise()
+
+
+def _rms(error_rad: np.ndarray) -> float:
+    wrapped = (error_rad + math.pi) % (2 * math.pi) - math.pi
+    return float(np.sqrt(np.mean(wrapped ** 2)))
+
+
+def _yaw_rate(t_s: np.ndarray) -> np.ndarray:
+    """A drive of straight runs and turns: 0.3 rad/s for 5 s in every 30 s."""
+    return np.where((t_s % 30.0) < 5.0, 0.3, 0.0)
+
+
+def _drive(duration_s: float, wheel_bias_radps: float, seed: int
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(t, true heading, wheel yaw rate, relative AHRS yaw) sampled at 50 Hz."""
+    rng = np.random.default_rng(seed)
+    dt = 1.0 / RATE_HZ
+    t = np.arange(0.0, duration_s, dt)
+    omega = _yaw_rate(t)
+    psi = np.concatenate([[0.0], np.cumsum(omega[:-1]) * dt])
+    wander = GaussMarkov(AHRS.yaw_error_rad, AHRS.yaw_error_tau_s)
+    b = wander.initial(1, rng)
+    ahrs = np.empty_like(t)
+    for k in range(t.size):
+        ahrs[k] = psi[k] + b[0] + rng.normal(0.0, AHRS.yaw_noise_rad)
+        b = wander.step(b, dt, rng)
+    ahrs -= ahrs[0]  # relative to the first sample, as the filter takes it
+    wheels = omega + wheel_bias_radps + rng.normal(0.0, 0.001, t.size)
+    return t, psi, wheels, ahrs
+
+
+def _config() -> HeadingBiasConfig:
+    config = parse_heading_bias({
+        "heading_bias.heading_source": "imu0", "heading_bias.rate_sources": ["odom0"],
+        "heading_bias.rate_noise": [0.001], "heading_bias.rate_bias_walk": [1e-7],
+        "heading_bias.rate_bias_sigma": [0.003]}, ["odom0", "imu0"])
+    assert config is not None
+    return config
+
+
+def _run(t: np.ndarray, wheels: np.ndarray,
+         ahrs: np.ndarray) -> tuple[np.ndarray, HeadingBiasFilter]:
+    hb = HeadingBiasFilter(_config())
+    out = np.empty_like(t)
+    for k in range(t.size):
+        hb.add_rate("odom0", t[k], wheels[k])
+        out[k] = hb.add_heading(t[k], ahrs[k])[0]
+    return out, hb
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_wheel_bias_is_learned_and_taken_out(seed: int) -> None:
+    bias = 0.003  # rad/s: the field twin's imperfect wheels (docs/fusion.md)
+    t, psi, wheels, ahrs = _drive(300.0, bias, seed)
+    out, hb = _run(t, wheels, ahrs)
+    late = t > 100.0
+    wheel_heading = np.concatenate([[0.0], np.cumsum(wheels[:-1]) / RATE_HZ])
+    err_filter = _rms((out - psi)[late])
+    err_wheels = _rms((wheel_heading - psi)[late])  # 0.3 … 0.9 rad
+    err_ahrs = _rms((ahrs - psi)[late])
+    assert err_wheels > 0.3
+    assert err_filter < err_ahrs            # better than the AHRS it is anchored to
+    assert err_filter < 2.5 * AHRS.yaw_error_rad
+    assert hb.rate_bias("odom0") == pytest.approx(bias, abs=1e-3)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_good_wheels_smooth_the_ahrs(seed: int) -> None:
+    t, psi, wheels, ahrs = _drive(120.0, 0.0, seed)
+    out, _ = _run(t, wheels, ahrs)
+    err_filter = _rms(out - psi)
+    err_ahrs = _rms(ahrs - psi)
+    # The AHRS's white noise (6 mrad per sample) is gone; its wander is shared.
+    assert err_filter < err_ahrs
+    # No step beyond the turn rate's (plus the noise).
+    assert np.abs(np.diff(np.unwrap(out))).max() < 0.3 / RATE_HZ + 0.004
+
+
+def test_the_first_heading_is_the_zero_and_carries_no_information() -> None:
+    hb = HeadingBiasFilter(_config())
+    psi, var = hb.add_heading(0.0, 0.4)   # whatever the AHRS said first
+    assert psi == 0.0 and var < 1e-6
+    hb.add_rate("odom0", 0.02, 0.0)
+    assert hb.add_heading(0.02, 0.0)[0] == pytest.approx(0.0, abs=1e-3)
+
+
+def test_nan_samples_change_nothing() -> None:
+    hb = HeadingBiasFilter(_config())
+    hb.add_heading(0.0, 0.0)
+    hb.add_rate("odom0", 0.02, math.nan)
+    psi, _ = hb.add_heading(0.04, math.nan)
+    assert math.isfinite(psi) and np.isfinite(hb.state).all()
+
+
+def _params(**extra: object) -> dict[str, object]:
+    base: dict[str, object] = {
+        "frequency": 50.0, "two_d_mode": True,
+        "odom0": "/wheel/odom", "odom0_differential": True,
+        "odom0_config": [True, True, False, False, False, True] + [False] * 9,
+        "imu0": "/imu/data", "imu0_relative": True,
+        "imu0_config": [False] * 5 + [True] + [False] * 9,
+        "heading_bias": {"heading_source": "imu0", "rate_sources": ["odom0"],
+                         "rate_noise": [0.001], "rate_bias_walk": [1e-7],
+                         "rate_bias_sigma": [0.003]},
+    }
+    base.update(extra)
+    return base
+
+
+def test_the_fusion_core_fuses_the_filtered_heading() -> None:
+    """Wheel odometry (differential) + AHRS (relative) with heading_bias: its heading wins."""
+    t, psi, wheels, ahrs = _drive(120.0, 0.003, 3)
+    records: list[object] = []
+    wheel_heading = 0.0
+    for k in range(t.size):
+        q = [0.0, 0.0, math.sin(wheel_heading / 2), math.cos(wheel_heading / 2)]
+        records.append(OdometryMeasurement(
+            "odom0", float(t[k]), orientation_xyzw=np.array(q),
+            angular_velocity_radps=np.array([0.0, 0.0, wheels[k]]),
+            pose_covariance=np.eye(6) * 1e-4, twist_covariance=np.eye(6) * 1e-4))
+        wheel_heading += wheels[k] / RATE_HZ
+        qa = [0.0, 0.0, math.sin(ahrs[k] / 2), math.cos(ahrs[k] / 2)]
+        records.append(ImuMeasurement("imu0", float(t[k]) + 1e-4, frame_id="base_link",
+                                      orientation_xyzw=np.array(qa),
+                                      orientation_covariance=np.eye(3) * 4.4e-4))
+    config = parse_params(_params())
+    assert config.heading_bias is not None and not config.unknown_parameters
+    times, states, _ = run_filter(config, records)
+    fused = np.interp(t, times, np.unwrap(states[:, 5]))
+    alone, _ = _run(t, wheels, ahrs)
+    wheel_heading = np.concatenate([[0.0], np.cumsum(wheels[:-1]) / RATE_HZ])
+    assert _rms(fused - alone) < 2e-3           # the EKF's yaw is the heading filter's
+    assert _rms(fused - psi) < 0.1 * _rms(wheel_heading - psi)
+
+
+@pytest.mark.parametrize(("extra", "words"), [
+    ({"heading_bias": {"rate_sources": ["odom0"]}}, "heading_source is required"),
+    ({"heading_bias": {"heading_source": "imu0", "rate_sources": ["odom3"]}}, "not configured"),
+    ({"heading_bias": {"heading_source": "imu0", "rate_sources": ["odom0"], "tau": 5}},
+     "unknown heading_bias parameters"),
+    ({"heading_bias": {"heading_source": "imu0", "rate_sources": ["odom0"],
+                       "rate_noise": [0.1, 0.2]}}, "one entry per rate source"),
+    ({"heading_bias": {"heading_source": "imu0", "rate_sources": ["odom0"],
+                       "bias_tau": -1}}, "must be > 0"),
+    ({"imu0_relative": False}, "must fuse its yaw relative"),
+])
+def test_bad_heading_bias_parameters_are_refused(extra: dict[str, object], words: str) -> None:
+    with pytest.raises(FusionConfigError, match=words):
+        parse_params(_params(**extra))
