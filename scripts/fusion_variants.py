@@ -1,7 +1,7 @@
 """A fusion configuration, with overrides, over recorded drives: 2-D / 3-D RMSE vs ground truth.
 
     uv run python scripts/fusion_variants.py BAG... [--config svo_wo_imu] \\
-        [--set odom0_differential=false --set imu0_relative=false]
+        [--set odom0_differential=false --set imu0_relative=false] [--at-stamps]
 
 For each bag: wheel odometry, VO and the live /odometry/filtered as recorded, then the
 offline runner (:func:`mario_fusion.offline.run_filter`, the node's own core) with
@@ -12,6 +12,7 @@ YAML). One JSON line per bag. docs/fusion.md, *Which settings the camera drives 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 
 import yaml
@@ -38,6 +39,9 @@ def main() -> int:
     p.add_argument("bags", nargs="+")
     p.add_argument("--config", default="svo_wo_imu")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--at-stamps", action="store_true",
+                   help="replay at the header stamps, as the lockstep drive's node saw them, "
+                        "not at the bag's receive times (a bag recorded under load lags)")
     a = p.parse_args()
     params = load_params_file(fusion_config_path(a.config))
     params["frequency"] = 50.0  # as mario drive runs it
@@ -51,7 +55,11 @@ def main() -> int:
         for key in ("wheel_odom", "vo", "fused"):
             if key in est:
                 row[key] = _rmse(gt, est[key])
-        t_s, states, _ = run_filter(config, records_from_bag(bag, config))
+        records = list(records_from_bag(bag, config))
+        if a.at_stamps:
+            records = sorted((dataclasses.replace(r, received_s=None) for r in records),
+                             key=lambda r: r.stamp_s)
+        t_s, states, _ = run_filter(config, records)
         row["offline"] = _rmse(gt, trajectory_from_states(t_s, states))
         print(json.dumps(row), flush=True)
     return 0
