@@ -139,17 +139,35 @@ def merge_parts(sensor: str, parts: list[Measurement]) -> list[Measurement]:
     return [Measurement(source=sensor, time_s=parts[0].time_s, z=z, covariance=cov, mask=mask)]
 
 
-def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd) -> float | None:
-    """The body z rate a record carries (rad/s): odometry and twist rates, the gyro's."""
-    if isinstance(record, (OdometryMeasurement, TwistMeasurement)):
-        w = np.asarray(record.angular_velocity_radps, dtype=np.float64)
+def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd) -> tuple[float, float] | None:
+    """base_link's z rate a record carries (rad/s) and its variance as the message states it.
+
+    Odometry and twist rates, the gyro's; turned from the message's frame (an odometry's
+    child frame, a twist's or an IMU's frame) into base_link with the configured static
+    transforms. A variance the message does not give (an IMU's −1) is 0.
+    """
+    if isinstance(record, OdometryMeasurement):
+        frame, cov = record.child_frame_id, np.asarray(record.twist_covariance)
+    elif isinstance(record, TwistMeasurement):
+        frame, cov = record.frame_id, np.asarray(record.covariance)
     elif isinstance(record, ImuMeasurement):
-        w = np.asarray(record.angular_velocity_radps, dtype=np.float64)
-        R, _ = fe.body_transform(record.frame_id)
-        w = R @ w
+        frame = record.frame_id
+        cov = np.zeros((6, 6))
+        c3 = np.asarray(record.angular_velocity_covariance, dtype=np.float64).reshape(3, 3)
+        if c3[0, 0] != -1.0:
+            cov[3:, 3:] = c3
     else:
         return None
-    return float(w[2]) if w.shape == (3,) and np.isfinite(w).all() else None
+    w = np.asarray(record.angular_velocity_radps, dtype=np.float64)
+    cov = np.asarray(cov, dtype=np.float64).reshape(6, 6)
+    if w.shape != (3,) or not np.isfinite(w).all() or not np.isfinite(cov[3:, 3:]).all():
+        return None
+    try:
+        R, _ = fe.body_transform(frame or fe.config.base_link_frame)
+    except MeasurementError:
+        return None  # a frame without a transform: no rate from it (the parts say why)
+    variance = float((R @ cov[3:, 3:] @ R.T)[2, 2])
+    return float((R @ w)[2]), max(variance, 0.0)
 
 
 class FusionCore:
@@ -274,7 +292,7 @@ class FusionCore:
         if name in hb.config.sensors[1:]:
             rate = _yaw_rate(record, self.frontends[name])
             if rate is not None:
-                hb.add_rate(name, float(record.stamp_s), rate)
+                hb.add_rate(name, float(record.stamp_s), *rate)
         if name != hb.config.heading_source:
             return
         for m in parts:

@@ -17,7 +17,8 @@ filter's odom frame starts at the first AHRS reading, so the relative yaw is ψ 
 and b_i the bias of the i-th yaw-rate source (wheel odometry, gyro), each a random walk.
 
 Measurements: the AHRS yaw relative to its first sample, z = ψ + b_a − c + n; each rate
-source, z_i = ω + b_i + n_i. The filter runs in arrival order beside the EKF
+source, z_i = ω + b_i + n_i, with the configured noise or the message's stated variance,
+whichever is larger. The filter runs in arrival order beside the EKF
 (:class:`mario_fusion.fusion.FusionCore` calls it) and the EKF fuses its heading in place of
 the raw AHRS yaw, with its variance. Pure numpy; no ROS import.
 """
@@ -240,8 +241,14 @@ class HeadingBiasFilter:
         IKH = np.eye(self.size) - np.outer(K, H)
         self.covariance = IKH @ P @ IKH.T + r * np.outer(K, K)
 
-    def add_rate(self, sensor: str, stamp_s: float, rate_radps: float) -> None:
-        """A yaw-rate sample of a configured rate source (ignored before the heading zero)."""
+    def add_rate(self, sensor: str, stamp_s: float, rate_radps: float,
+                 stated_variance: float = 0.0) -> None:
+        """A yaw-rate sample of a configured rate source (ignored before the heading zero).
+
+        Its variance is the source's ``rate_noise``², or ``stated_variance`` (the message's
+        own, (rad/s)²) where that is larger: a VO frame that failed says so in its twist
+        covariance, and is then barely used.
+        """
         if not self.started or not math.isfinite(rate_radps):
             return
         self._predict(stamp_s)
@@ -249,7 +256,11 @@ class HeadingBiasFilter:
         H[_OMEGA] = 1.0
         H[self._rate_index[sensor]] = 1.0
         noise = self.config.rate_sources[self._rate_index[sensor] - _FIRST_RATE].noise_radps
-        self._correct(H, rate_radps, noise * noise, angle=False)
+        variance = max(noise * noise, stated_variance if math.isfinite(stated_variance)
+                       else math.inf)
+        if not math.isfinite(variance):
+            return
+        self._correct(H, rate_radps, variance, angle=False)
 
     def add_heading(self, stamp_s: float, relative_yaw_rad: float) -> tuple[float, float]:
         """An AHRS yaw relative to its first sample; the filtered (ψ, Var ψ) after it.

@@ -108,6 +108,19 @@ def test_the_first_heading_is_the_zero_and_carries_no_information() -> None:
     assert hb.add_heading(0.02, 0.0)[0] == pytest.approx(0.0, abs=1e-3)
 
 
+def test_a_rate_that_says_it_is_poor_is_barely_used() -> None:
+    """A failed VO frame publishes a zero twist with a huge variance: it must not steer ψ."""
+    results = []
+    for stated in (0.0, 1.0):
+        hb = HeadingBiasFilter(_config())
+        hb.add_heading(0.0, 0.0)
+        for k in range(1, 26):               # half a second of a wrong 0.5 rad/s rate
+            hb.add_rate("odom0", k / RATE_HZ, 0.5, stated)
+        results.append(hb.add_heading(26 / RATE_HZ, 0.0)[0])
+    assert results[0] > 0.1                  # trusted at 1 mrad/s: 0.25 rad of false turn
+    assert abs(results[1]) < 0.01            # stated 1 rad/s: the AHRS holds ψ
+
+
 def test_nan_samples_change_nothing() -> None:
     hb = HeadingBiasFilter(_config())
     hb.add_heading(0.0, 0.0)
