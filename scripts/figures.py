@@ -175,6 +175,12 @@ DRIVES = (
     Row("orchard_wo_imu", ("drive", "--route", "orchard-loop", "--no-report"),
         "WO + IMU fusion 2-D drift, %", lambda d: _fmt(_get(d, "fused.err_2d_pct"), " %"),
         "– (target ≤ 1.9 %)", quick=None, field_variant=True),
+    Row("orchard_heading_bias", ("drive", "--route", "orchard-loop", "--fusion",
+                                 "wo_imu_heading_bias", "--no-report"),
+        "opt-in heading filter with bias states (docs/fusion.md): WO / WO + IMU 2-D drift, %",
+        lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
+                        _fmt(_get(d, "fused.err_2d_pct"), " %")),
+        "never worse than WO (issue 13)", quick=None, field_variant=True),
     Row("vo_kill", ("drive", "--route", "rectangle:10x6", "--speed", "0.4", "--camera", "vga",
                     "--kill", "vo@40", "--no-report"),
         "VO SIGKILLed at 40 s and respawned (docs/fusion.md, *Losing a source*): back after "

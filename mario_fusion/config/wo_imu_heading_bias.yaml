@@ -46,7 +46,9 @@
     # gyro's yaw rates each a bias state. The numbers are the sensors' specifications
     # (mario_sim/sensor_models.py ImuNoise: AHRS wander 0.015 rad, tau 120 s, white 6 mrad;
     # gyro 4 mrad/s white, bias 2 mrad/s over 300 s, walk 2 sigma^2 / tau) and the wheels'
-    # measured rate noise (1.2e-4 (rad/s)^2) and field yaw-rate bias (2-4 mrad/s).
+    # measured rate noise (1.2e-4 (rad/s)^2) and field yaw-rate bias (2-4 mrad/s). rate_noise
+    # is a floor: a message that states a larger variance is taken at its word (the base
+    # states 0.05 rad/s for the wheels' yaw rate, and that governs).
     heading_bias:
       heading_source: imu0
       bias_sigma: 0.015
