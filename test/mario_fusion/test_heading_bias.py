@@ -15,6 +15,7 @@ import pytest
 
 from mario_fusion.config import parse_params
 from mario_fusion.errors import FusionConfigError
+from mario_fusion.fusion import FusionCore
 from mario_fusion.heading_bias import HeadingBiasConfig, HeadingBiasFilter, parse_heading_bias
 from mario_fusion.measurements import ImuMeasurement, OdometryMeasurement
 from mario_fusion.offline import run_filter
@@ -184,3 +185,29 @@ def test_the_fusion_core_fuses_the_filtered_heading() -> None:
 def test_bad_heading_bias_parameters_are_refused(extra: dict[str, object], words: str) -> None:
     with pytest.raises(FusionConfigError, match=words):
         parse_params(_params(**extra))
+
+
+def test_the_gyro_rate_is_turned_through_its_mount() -> None:
+    """An IMU mounted upside down (roll π) reads −ω about its z: the filter must see +ω."""
+    params = _params(**{
+        "static_transforms": {"imu_link": [0.0, 0.0, 0.0, math.pi, 0.0, 0.0]},
+        "heading_bias": {"heading_source": "imu0", "rate_sources": ["imu0"],
+                         "rate_noise": [0.004], "rate_bias_walk": [2.7e-8],
+                         "rate_bias_sigma": [0.002]},
+    })
+    params.pop("odom0")
+    params.pop("odom0_differential")
+    params.pop("odom0_config")
+    core = FusionCore(parse_params(params))
+    for k in range(100):
+        psi = 0.2 * k / RATE_HZ   # the base turns at +0.2 rad/s
+        # world_R_imu = yaw(ψ) · roll(π) as x y z w; the upside-down gyro reads −0.2 about z.
+        q = np.array([math.cos(psi / 2), math.sin(psi / 2), 0.0, 0.0])
+        core.add(ImuMeasurement("imu0", k / RATE_HZ, frame_id="imu_link", orientation_xyzw=q,
+                                angular_velocity_radps=np.array([0.0, 0.0, -0.2])))
+        core.update(k / RATE_HZ)
+    assert core.heading is not None
+    assert core.heading.heading_rad == pytest.approx(0.2 * 99 / RATE_HZ, abs=0.01)
+    # Read with the wrong sign, the gyro would disagree with the AHRS by 0.4 rad/s and the
+    # filter would call it a bias.
+    assert abs(core.heading.rate_bias("imu0")) < 0.01
