@@ -126,9 +126,8 @@ def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingB
             msg = f"heading_bias.{key} is required when heading_bias is configured"
             raise FusionConfigError(msg)
     heading = str(given["heading_source"])
-    names = [str(s) for s in _list("heading_bias.rate_sources", given["rate_sources"],
-                                   len(given["rate_sources"])
-                                   if isinstance(given["rate_sources"], (list, tuple)) else 1)]
+    raw = given["rate_sources"]
+    names = [str(s) for s in (raw if isinstance(raw, (list, tuple)) else [raw])]
     for name in (heading, *names):
         if name not in sensors:
             msg = f"heading_bias names source {name!r}, which is not configured ({list(sensors)})"
@@ -172,7 +171,7 @@ class HeadingBiasFilter:
         cfg = self.config
         self.state = np.zeros(self.size)
         P = np.zeros((self.size, self.size))
-        P[_PSI, _PSI] = 0.0                 # the odom frame's heading is 0 at the start
+        # P[ψ, ψ] = 0: the odom frame's heading is 0 at the start, by definition.
         P[_OMEGA, _OMEGA] = 1.0
         s2 = cfg.bias_sigma_rad ** 2
         P[_BIAS_A, _BIAS_A] = s2
