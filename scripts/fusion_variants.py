@@ -1,7 +1,8 @@
 """A fusion configuration, with overrides, over recorded drives: 2-D / 3-D RMSE vs ground truth.
 
     uv run python scripts/fusion_variants.py BAG... [--config svo_wo_imu] \\
-        [--set odom0_differential=false --set imu0_relative=false] [--at-stamps]
+        [--set odom0_differential=false --set imu0_relative=false] [--at-stamps] \\
+        [--scale-covariance odom1=30]
 
 For each bag: wheel odometry, VO and the live /odometry/filtered as recorded, then the
 offline runner (:func:`mario_fusion.offline.run_filter`, the node's own core) with
@@ -19,6 +20,7 @@ import yaml
 
 from mario_fusion.bag_records import records_from_bag
 from mario_fusion.config import load_params_file, parse_params
+from mario_fusion.measurements import AnyMeasurement
 from mario_fusion.offline import run_filter
 from mario_tools.drive import fusion_config_path
 from mario_tools.drive_metrics import estimate_drift
@@ -32,6 +34,14 @@ def _rmse(gt: Trajectory, est: Trajectory) -> tuple[float, float]:
     return round(d["rmse_2d_m"], 3), round(d["rmse_3d_m"], 3)
 
 
+def _scaled(record: AnyMeasurement, k: float) -> AnyMeasurement:
+    """``record`` with every covariance it carries multiplied by ``k``."""
+    changes = {name: getattr(record, name) * k
+               for name in ("pose_covariance", "twist_covariance", "covariance")
+               if hasattr(record, name)}
+    return dataclasses.replace(record, **changes)
+
+
 def main() -> int:
     """Score the configuration on each bag."""
     p = argparse.ArgumentParser(description=__doc__,
@@ -39,6 +49,10 @@ def main() -> int:
     p.add_argument("bags", nargs="+")
     p.add_argument("--config", default="svo_wo_imu")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--scale-covariance", dest="scales", action="append", default=[],
+                   metavar="SOURCE=K",
+                   help="multiply one source's pose and twist covariances by K before "
+                        "filtering (what if its driver stated K times the variance)")
     p.add_argument("--at-stamps", action="store_true",
                    help="replay at the header stamps, as the lockstep drive's node saw them, "
                         "not at the bag's receive times (a bag recorded under load lags)")
@@ -56,6 +70,9 @@ def main() -> int:
             if key in est:
                 row[key] = _rmse(gt, est[key])
         records = list(records_from_bag(bag, config))
+        for item in a.scales:
+            source, _, k = item.partition("=")
+            records = [_scaled(r, float(k)) if r.sensor == source else r for r in records]
         if a.at_stamps:
             records = sorted((dataclasses.replace(r, received_s=None) for r in records),
                              key=lambda r: r.stamp_s)
