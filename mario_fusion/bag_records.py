@@ -7,7 +7,8 @@ to the bag's receive time so latency replays as it happened.
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import dataclasses
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -101,3 +102,13 @@ def records_from_bag(path: str | Path, config: FusionConfig) -> Iterator[AnyMeas
                 yield record_from_message(s.kind, s.name, msg, received_s=t_ns * 1e-9)
     finally:
         reader.close()
+
+
+def at_stamps(records: Iterable[AnyMeasurement]) -> list[AnyMeasurement]:
+    """``records`` in stamp order, each arriving at its stamp (``received_s`` None).
+
+    How the node in a lockstep drive saw them: a bag recorded under load has receive times
+    seconds behind the stamps, which the drive's filter never saw.
+    """
+    return sorted((dataclasses.replace(r, received_s=None) for r in records),
+                  key=lambda r: r.stamp_s)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from enum import StrEnum
 from pathlib import Path
@@ -23,10 +23,11 @@ from mario_fusion.ekf import (
     DEFAULT_INITIAL_COVARIANCE_DIAGONAL,
     DEFAULT_PROCESS_NOISE_DIAGONAL,
     STATE_SIZE,
+    YAW,
 )
 from mario_fusion.errors import FusionConfigError
 from mario_fusion.geometry import rotation_from_rpy
-from mario_fusion.heading_bias import HeadingBiasConfig, parse_heading_bias
+from mario_fusion.heading_bias import HeadingBiasConfig, RateSource
 
 _DEFAULT_FREQUENCY_HZ = 30.0
 _DEFAULT_GRAVITY_MPS2 = 9.80665
@@ -347,6 +348,74 @@ def _sensor(kind: SensorKind, index: int, p: dict[str, Any], used: set[str],
     )
 
 
+def _per_rate_source(name: str, value: Any, n: int) -> list[Any]:
+    items = list(value) if isinstance(value, (list, tuple)) else [value]
+    if len(items) != n:
+        msg = f"{name} must have one entry per rate source ({n}), got {value!r}"
+        raise FusionConfigError(msg)
+    return items
+
+
+#: The ``heading_bias.*`` parameter names (flattened; docs/fusion.md).
+HEADING_BIAS_PARAMETERS = (
+    "heading_source", "bias_sigma", "bias_tau", "noise", "yaw_acceleration_noise",
+    "rate_sources", "rate_noise", "rate_bias_walk", "rate_bias_sigma",
+)
+
+
+def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingBiasConfig | None:
+    """The config from flattened ``heading_bias.NAME`` parameters, or None when absent.
+
+    ``sensors`` are the configured source names; each name here must be one of them.
+    Raises :class:`FusionConfigError` on a bad or missing value.
+    """
+    prefix = "heading_bias."
+    given = {k[len(prefix):]: v for k, v in p.items() if k.startswith(prefix)}
+    if not given:
+        return None
+    unknown = sorted(set(given) - set(HEADING_BIAS_PARAMETERS))
+    if unknown:
+        msg = (f"unknown heading_bias parameters {unknown}; known: "
+               f"{list(HEADING_BIAS_PARAMETERS)}")
+        raise FusionConfigError(msg)
+    for key in ("heading_source", "rate_sources"):
+        if key not in given:
+            msg = f"heading_bias.{key} is required when heading_bias is configured"
+            raise FusionConfigError(msg)
+    heading = str(given["heading_source"])
+    raw = given["rate_sources"]
+    names = [str(s) for s in (raw if isinstance(raw, (list, tuple)) else [raw])]
+    for name in (heading, *names):
+        if name not in sensors:
+            msg = f"heading_bias names source {name!r}, which is not configured ({list(sensors)})"
+            raise FusionConfigError(msg)
+    if not heading.startswith("imu"):
+        msg = f"heading_bias.heading_source must be an IMU source (imuN), got {heading!r}"
+        raise FusionConfigError(msg)
+    if len(set(names)) != len(names) or not names:
+        msg = f"heading_bias.rate_sources must name distinct sources, got {names}"
+        raise FusionConfigError(msg)
+    n = len(names)
+    defaults = {"rate_noise": 0.01, "rate_bias_walk": 1e-7, "rate_bias_sigma": 0.005}
+    noise, walk, sigma = (
+        _per_rate_source(f"heading_bias.{key}", given.get(key, [value] * n), n)
+        for key, value in defaults.items())
+    rates = tuple(
+        RateSource(name, _float(f"heading_bias.rate_noise[{i}]", noise[i], positive=True),
+                   _float(f"heading_bias.rate_bias_walk[{i}]", walk[i], nonneg=True),
+                   _float(f"heading_bias.rate_bias_sigma[{i}]", sigma[i], nonneg=True))
+        for i, name in enumerate(names))
+    return HeadingBiasConfig(
+        heading_source=heading, rate_sources=rates,
+        bias_sigma_rad=_float("heading_bias.bias_sigma", given.get("bias_sigma", 0.015),
+                              positive=True),
+        bias_tau_s=_float("heading_bias.bias_tau", given.get("bias_tau", 120.0), positive=True),
+        noise_rad=_float("heading_bias.noise", given.get("noise", 0.006), positive=True),
+        yaw_acceleration_noise=_float("heading_bias.yaw_acceleration_noise",
+                                      given.get("yaw_acceleration_noise", 1.0), positive=True),
+    )
+
+
 def parse_params(params: Mapping[str, Any]) -> FusionConfig:
     """A :class:`FusionConfig` from robot_localization-style parameters.
 
@@ -454,7 +523,7 @@ def parse_params(params: Mapping[str, Any]) -> FusionConfig:
     if heading_bias is not None:
         used.update(k for k in p if k.startswith("heading_bias."))
         source = next(s for s in sensors if s.name == heading_bias.heading_source)
-        if not (source.relative and source.mask[5]):
+        if not (source.relative and source.mask[YAW]):
             msg = (f"heading_bias.heading_source {source.name} must fuse its yaw relative "
                    f"({source.name}_relative: true, yaw in {source.name}_config): the "
                    "filter's heading starts at the odom frame's zero")

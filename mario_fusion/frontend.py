@@ -128,8 +128,6 @@ class SensorFrontEnd:
         """base_link_R_frame and the frame's origin in base_link (identity for base_link)."""
         return self._cached("body", frame)
 
-    _body_transform = body_transform
-
     def _world_transform(self, frame: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """world_R_frame and the frame's origin in the world frame (identity for world_frame)."""
         return self._cached("world", frame)
@@ -228,7 +226,7 @@ class SensorFrontEnd:
         if imu_frame is not None:
             # The IMU reports the orientation of its own mount frame in the world:
             # world_R_base = world_R_imu · (base_R_imu)ᵀ. Masks and covariance turn with it.
-            R_bi, _ = self._body_transform(imu_frame)
+            R_bi, _ = self.body_transform(imu_frame)
             R_meas = R_meas @ R_bi.T
             mask_rot = _rotate(R_bi, mask_rot)
             R_cov = R_bi
@@ -293,7 +291,7 @@ class SensorFrontEnd:
         v = _finite(s.name, "linear velocity", linear)
         w = _finite(s.name, "angular velocity", angular)
         cov = _finite(s.name, f"{part} covariance", np.asarray(cov6).reshape(6, 6))
-        R, t = self._body_transform(frame)
+        R, t = self.body_transform(frame)
         w_state = state[VROLL:VROLL + 3]
         z = np.zeros(STATE_SIZE)
         z[VX:VX + 3] = v if R is _I3 else R @ v
@@ -348,7 +346,7 @@ class SensorFrontEnd:
         """
         s = self.sensor
         name = s.name
-        R_bi, _ = self._body_transform(rec.frame_id)
+        R_bi, _ = self.body_transform(rec.frame_id)
         ident = R_bi is _I3
         z = np.zeros(STATE_SIZE)
         cov = np.zeros((STATE_SIZE, STATE_SIZE))
@@ -394,7 +392,7 @@ class SensorFrontEnd:
         s = self.sensor
         a = _finite(s.name, "linear acceleration", rec.linear_acceleration_mps2).copy()
         acov = _finite(s.name, "linear acceleration covariance", acov)
-        R_bi, _ = self._body_transform(rec.frame_id)
+        R_bi, _ = self.body_transform(rec.frame_id)
         if s.remove_gravitational_acceleration:
             if R_wi is None:  # no orientation in the message: use the filter's
                 R_wi = rotation_from_rpy(*state[3:6]) @ R_bi

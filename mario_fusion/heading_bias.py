@@ -26,14 +26,11 @@ the raw AHRS yaw, with its variance. Pure numpy; no ROS import.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from mario_fusion.errors import FusionConfigError
 from mario_fusion.geometry import wrap_angles
 
 _PSI, _OMEGA, _BIAS_A, _ZERO = 0, 1, 2, 3
@@ -77,84 +74,6 @@ class HeadingBiasConfig:
     def sensors(self) -> tuple[str, ...]:
         """Every source the filter listens to."""
         return (self.heading_source, *(r.sensor for r in self.rate_sources))
-
-
-def _positive(name: str, value: Any, allow_zero: bool = False) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        msg = f"{name} must be a number, got {value!r}"
-        raise FusionConfigError(msg) from None
-    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero):
-        msg = f"{name} must be {'>= 0' if allow_zero else '> 0'}, got {value!r}"
-        raise FusionConfigError(msg)
-    return v
-
-
-def _list(name: str, value: Any, n: int) -> list[Any]:
-    items = list(value) if isinstance(value, (list, tuple)) else [value]
-    if len(items) != n:
-        msg = f"{name} must have one entry per rate source ({n}), got {value!r}"
-        raise FusionConfigError(msg)
-    return items
-
-
-#: The ``heading_bias.*`` parameter names (flattened), with their meaning for errors.
-HEADING_BIAS_PARAMETERS = (
-    "heading_source", "bias_sigma", "bias_tau", "noise", "yaw_acceleration_noise",
-    "rate_sources", "rate_noise", "rate_bias_walk", "rate_bias_sigma",
-)
-
-
-def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingBiasConfig | None:
-    """The config from flattened ``heading_bias.NAME`` parameters, or None when absent.
-
-    ``sensors`` are the configured source names; each name here must be one of them.
-    Raises :class:`FusionConfigError` on a bad or missing value.
-    """
-    prefix = "heading_bias."
-    given = {k[len(prefix):]: v for k, v in p.items() if k.startswith(prefix)}
-    if not given:
-        return None
-    unknown = sorted(set(given) - set(HEADING_BIAS_PARAMETERS))
-    if unknown:
-        msg = (f"unknown heading_bias parameters {unknown}; known: "
-               f"{list(HEADING_BIAS_PARAMETERS)}")
-        raise FusionConfigError(msg)
-    for key in ("heading_source", "rate_sources"):
-        if key not in given:
-            msg = f"heading_bias.{key} is required when heading_bias is configured"
-            raise FusionConfigError(msg)
-    heading = str(given["heading_source"])
-    raw = given["rate_sources"]
-    names = [str(s) for s in (raw if isinstance(raw, (list, tuple)) else [raw])]
-    for name in (heading, *names):
-        if name not in sensors:
-            msg = f"heading_bias names source {name!r}, which is not configured ({list(sensors)})"
-            raise FusionConfigError(msg)
-    if not heading.startswith("imu"):
-        msg = f"heading_bias.heading_source must be an IMU source (imuN), got {heading!r}"
-        raise FusionConfigError(msg)
-    if len(set(names)) != len(names) or not names:
-        msg = f"heading_bias.rate_sources must name distinct sources, got {names}"
-        raise FusionConfigError(msg)
-    n = len(names)
-    noise = _list("heading_bias.rate_noise", given.get("rate_noise", [0.01] * n), n)
-    walk = _list("heading_bias.rate_bias_walk", given.get("rate_bias_walk", [1e-7] * n), n)
-    sigma = _list("heading_bias.rate_bias_sigma", given.get("rate_bias_sigma", [0.005] * n), n)
-    rates = tuple(
-        RateSource(name, _positive(f"heading_bias.rate_noise[{i}]", noise[i]),
-                   _positive(f"heading_bias.rate_bias_walk[{i}]", walk[i], allow_zero=True),
-                   _positive(f"heading_bias.rate_bias_sigma[{i}]", sigma[i], allow_zero=True))
-        for i, name in enumerate(names))
-    return HeadingBiasConfig(
-        heading_source=heading, rate_sources=rates,
-        bias_sigma_rad=_positive("heading_bias.bias_sigma", given.get("bias_sigma", 0.015)),
-        bias_tau_s=_positive("heading_bias.bias_tau", given.get("bias_tau", 120.0)),
-        noise_rad=_positive("heading_bias.noise", given.get("noise", 0.006)),
-        yaw_acceleration_noise=_positive("heading_bias.yaw_acceleration_noise",
-                                         given.get("yaw_acceleration_noise", 1.0)),
-    )
 
 
 class HeadingBiasFilter:
@@ -281,5 +200,4 @@ class HeadingBiasFilter:
         return self.heading_rad, self.heading_variance
 
 
-__all__ = ["HEADING_BIAS_PARAMETERS", "HeadingBiasConfig", "HeadingBiasFilter", "RateSource",
-           "parse_heading_bias"]
+__all__ = ["HeadingBiasConfig", "HeadingBiasFilter", "RateSource"]

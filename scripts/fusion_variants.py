@@ -18,7 +18,7 @@ import json
 
 import yaml
 
-from mario_fusion.bag_records import records_from_bag
+from mario_fusion.bag_records import at_stamps, records_from_bag
 from mario_fusion.config import load_params_file, parse_params
 from mario_fusion.measurements import AnyMeasurement
 from mario_fusion.offline import run_filter
@@ -74,8 +74,7 @@ def main() -> int:
             source, _, k = item.partition("=")
             records = [_scaled(r, float(k)) if r.sensor == source else r for r in records]
         if a.at_stamps:
-            records = sorted((dataclasses.replace(r, received_s=None) for r in records),
-                             key=lambda r: r.stamp_s)
+            records = at_stamps(records)
         t_s, states, _ = run_filter(config, records)
         row["offline"] = _rmse(gt, trajectory_from_states(t_s, states))
         print(json.dumps(row), flush=True)

@@ -13,10 +13,10 @@ import math
 import numpy as np
 import pytest
 
-from mario_fusion.config import parse_params
+from mario_fusion.config import parse_heading_bias, parse_params
 from mario_fusion.errors import FusionConfigError
 from mario_fusion.fusion import FusionCore
-from mario_fusion.heading_bias import HeadingBiasConfig, HeadingBiasFilter, parse_heading_bias
+from mario_fusion.heading_bias import HeadingBiasConfig, HeadingBiasFilter
 from mario_fusion.measurements import ImuMeasurement, OdometryMeasurement
 from mario_fusion.offline import run_filter
 from mario_sim.sensor_models import GaussMarkov, ImuNoise

@@ -9,13 +9,12 @@ not see (the twin waits in lockstep).
 
 from __future__ import annotations
 
-import dataclasses
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from mario_fusion.bag_records import records_from_bag
+from mario_fusion.bag_records import at_stamps, records_from_bag
 from mario_fusion.config import load_params_file, parse_params
 from mario_fusion.offline import run_filter
 
@@ -51,8 +50,7 @@ def test_wo_imu_is_no_worse_than_wheel_odometry(bag: str) -> None:
         pytest.skip(f"sample bag {path} absent")
     gt, wo = _ground_truth_and_wo(path)
     config = parse_params(load_params_file(REPO / "mario_fusion" / "config" / "wo_imu.yaml"))
-    records = sorted((dataclasses.replace(r, received_s=None)
-                      for r in records_from_bag(path, config)), key=lambda r: r.stamp_s)
+    records = at_stamps(records_from_bag(path, config))
     times, states, _ = run_filter(config, records)
     fused = _rmse(gt, times, states[:, :2])
     alone = _rmse(gt, wo[:, 0], wo[:, 1:])
