@@ -82,6 +82,7 @@ class HeadingBiasFilter:
     def __init__(self, config: HeadingBiasConfig) -> None:
         self.config = config
         self._rate_index = {r.sensor: _FIRST_RATE + i for i, r in enumerate(config.rate_sources)}
+        self._rate_source = {r.sensor: r for r in config.rate_sources}
         self.size = _FIRST_RATE + len(config.rate_sources)
         self.reset()
 
@@ -113,19 +114,11 @@ class HeadingBiasFilter:
         """Var(ψ) (rad²), floored for the EKF."""
         return max(float(self.covariance[_PSI, _PSI]), _MIN_HEADING_VARIANCE)
 
-    @property
-    def ahrs_error_rad(self) -> float:
-        """The estimated error of the relative AHRS yaw, b_a − c (rad)."""
-        return float(self.state[_BIAS_A] - self.state[_ZERO])
-
     def rate_bias(self, sensor: str) -> float:
         """The estimated bias of a rate source (rad/s)."""
         return float(self.state[self._rate_index[sensor]])
 
     def _predict(self, time_s: float) -> None:
-        if math.isnan(self.time_s):
-            self.time_s = time_s
-            return
         dt = time_s - self.time_s
         if dt <= 0.0:
             return  # out of arrival order by a sample: fused at the filter's time
@@ -167,18 +160,14 @@ class HeadingBiasFilter:
         own, (rad/s)²) where that is larger: a VO frame that failed says so in its twist
         covariance, and is then barely used.
         """
-        if not self.started or not math.isfinite(rate_radps):
+        if not (self.started and math.isfinite(rate_radps) and math.isfinite(stated_variance)):
             return
         self._predict(stamp_s)
         H = np.zeros(self.size)
         H[_OMEGA] = 1.0
         H[self._rate_index[sensor]] = 1.0
-        noise = self.config.rate_sources[self._rate_index[sensor] - _FIRST_RATE].noise_radps
-        variance = max(noise * noise, stated_variance if math.isfinite(stated_variance)
-                       else math.inf)
-        if not math.isfinite(variance):
-            return
-        self._correct(H, rate_radps, variance, angle=False)
+        noise = self._rate_source[sensor].noise_radps
+        self._correct(H, rate_radps, max(noise * noise, stated_variance), angle=False)
 
     def add_heading(self, stamp_s: float, relative_yaw_rad: float) -> tuple[float, float]:
         """An AHRS yaw relative to its first sample; the filtered (ψ, Var ψ) after it.
