@@ -34,7 +34,7 @@ from mario_base.controller import (
     should_log,
 )
 from mario_base.errors import ConversionError, ParamsError
-from mario_base.odometry import OdomState, integrate, wheel_motion
+from mario_base.odometry import WheelOdometry
 from mario_base.params import BaseParams
 
 NODE_NAME = "base_controller"
@@ -77,13 +77,10 @@ class BaseControllerNode(Node):
         self._deferred = False  # lockstep: a /cmd_vel waits for its tick's /clock
         self._measured_steer: np.ndarray | None = None
         self._measured_at_s: float | None = None
-        self._last_reading: conv.JointReading | None = None
-        self._odom = OdomState.origin()
+        self._odom = WheelOdometry(p)
         self._last_tick_s: float | None = None
         self._last_log: dict[str, float] = {}
         self._last_status = CommandStatus.NO_COMMAND
-        twist_var = (p.odom_twist_var_linear, p.odom_twist_var_linear, p.odom_twist_var_angular)
-        self._twist_cov = np.diag(twist_var)
 
         self._pub_cmd = self.create_publisher(JointState, "/joint_commands", _RELIABLE)
         self._pub_odom = self.create_publisher(Odometry, "/wheel/odom", _RELIABLE)
@@ -148,24 +145,14 @@ class BaseControllerNode(Node):
                 np.clip(reading.steer_rad, -self.params.steer_limit_rad,
                         self.params.steer_limit_rad))
             self._seeded = True
-        last = self._last_reading
-        self._last_reading = reading
-        if last is None:
-            self._publish_odom(msg, np.zeros(3))
-            return
-        dt = reading.stamp_s - last.stamp_s
-        if dt <= 0.0:  # a repeated or older stamp (replay restart): re-anchor, no motion
-            return
-        motion = wheel_motion(self.params, last.steer_rad, reading.steer_rad,
-                              last.wheel_angle_rad, reading.wheel_angle_rad)
-        self._odom = integrate(self._odom, motion, self.params)
-        self._publish_odom(msg, motion / dt)
-
-    def _publish_odom(self, msg: JointState, twist: np.ndarray) -> None:
+        twist = self._odom.update(reading.stamp_s, reading.steer_rad, reading.wheel_angle_rad)
+        if twist is None:
+            return  # a repeated or older stamp (replay restart): re-anchored, no motion
         p = self.params
         self._pub_odom.publish(conv.odometry_to_ros(
-            self._odom.pose, self._odom.covariance, twist, self._twist_cov, msg.header.stamp,
-            p.odom_frame_id, p.base_frame_id))
+            self._odom.state.pose, self._odom.state.covariance, twist,
+            self._odom.twist_covariance(twist), msg.header.stamp, p.odom_frame_id,
+            p.base_frame_id))
 
     def _on_timer(self) -> None:
         if not self.context.ok():  # shutting down (SIGINT/SIGTERM): publish nothing more

@@ -8,7 +8,8 @@ points is the base's motion over the step, in the old body frame. Poses are
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections import deque
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -41,27 +42,77 @@ def kabsch_2d(P: ArrayLike, Q: ArrayLike) -> tuple[NDArray[np.float64], NDArray[
     return R, q0 - R @ p0
 
 
+@dataclass(frozen=True)
+class WheelFit:
+    """One joint-state step's Kabsch fit: the base's motion and how badly the wheels agree.
+
+    ``motion`` is (dx m, dy m, dθ rad) in the old body frame. ``misfit_m`` (4, 2) is each
+    contact point's Q_i − (R P_i + t): zero when the wheels' steering and travel fit one
+    rigid motion (rolling without slip about one ICR), and their disagreement when a wheel
+    slips, skids or reads a wrong angle (or an encoder's count falls between steps).
+    """
+
+    motion: NDArray[np.float64]
+    misfit_m: NDArray[np.float64]
+
+    @property
+    def residual_m(self) -> float:
+        """RMS over the four wheels of ‖misfit‖, m."""
+        return float(np.sqrt(np.add.reduce(self.misfit_m * self.misfit_m, axis=None) / 4.0))
+
+
+def _contact_points(params: BaseParams, psi: NDArray[np.float64],
+                    distance: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each wheel's contact point after travelling ``distance`` (4,) along heading ``psi``."""
+    P = params.wheel_xy_m
+    Q = np.empty((4, 2))
+    Q[:, 0] = P[:, 0] + distance * np.cos(psi)
+    Q[:, 1] = P[:, 1] + distance * np.sin(psi)
+    return Q
+
+
+def _step_points(params: BaseParams, arrays: list[NDArray[np.float64]]
+                 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Each wheel's mean steering angle and travel over the step, both (4,)."""
+    if any(a.shape != (4,) for a in arrays):
+        msg = f"wheel_motion needs four (4,) arrays, got {[a.shape for a in arrays]}"
+        raise KinematicsError(msg)
+    s0, s1, a0, a1 = arrays
+    return 0.5 * (s0 + s1), params.wheel_radius_m * (a1 - a0)
+
+
 def wheel_motion(params: BaseParams, steer_before_rad: ArrayLike, steer_after_rad: ArrayLike,
                  wheel_angle_before_rad: ArrayLike,
                  wheel_angle_after_rad: ArrayLike) -> NDArray[np.float64]:
     """Body-frame motion (dx m, dy m, dθ rad) over one joint-state step, shape (3,).
 
-    Inputs are the (4,) steering angles and unwrapped wheel angles at both ends of the step.
+    Inputs are the (4,) steering angles and unwrapped wheel angles at both ends of the step;
+    each wheel's contact point moves along its mean steering angle (eq 4.12).
     """
-    arrays = [np.asarray(a, dtype=np.float64) for a in
-              (steer_before_rad, steer_after_rad, wheel_angle_before_rad, wheel_angle_after_rad)]
-    if any(a.shape != (4,) for a in arrays):
-        msg = f"wheel_motion needs four (4,) arrays, got {[a.shape for a in arrays]}"
-        raise KinematicsError(msg)
-    s0, s1, a0, a1 = arrays
-    distance = params.wheel_radius_m * (a1 - a0)
-    psi = 0.5 * (s0 + s1)
-    P = params.wheel_xy_m
-    Q = np.empty((4, 2))
-    Q[:, 0] = P[:, 0] + distance * np.cos(psi)
-    Q[:, 1] = P[:, 1] + distance * np.sin(psi)
-    R, t = kabsch_2d(P, Q)
+    psi, distance = _step_points(params, [np.asarray(a, dtype=np.float64) for a in (
+        steer_before_rad, steer_after_rad, wheel_angle_before_rad, wheel_angle_after_rad)])
+    R, t = kabsch_2d(params.wheel_xy_m, _contact_points(params, psi, distance))
     return np.array([t[0], t[1], np.arctan2(R[1, 0], R[0, 0])])
+
+
+def wheel_fit(params: BaseParams, steer_before_rad: ArrayLike, steer_after_rad: ArrayLike,
+              wheel_angle_before_rad: ArrayLike, wheel_angle_after_rad: ArrayLike) -> WheelFit:
+    """:func:`wheel_motion` and the wheels' misfit to it, for the slip-aware covariance.
+
+    Eq 4.12 moves each wheel along its mean steering angle. That is the chord of the wheel's
+    arc only when the base does not turn: over a step that turns by dθ the chord leans by
+    dθ/2, and the straight-line points leave a radial misfit of θ̇·dt/2 of the step (0.8 %
+    at 0.8 rad/s and 50 Hz) that is geometry, not slip. The misfit is therefore taken from a
+    second fit with each wheel's travel turned by dθ/2; the motion stays eq 4.13's.
+    """
+    psi, distance = _step_points(params, [np.asarray(a, dtype=np.float64) for a in (
+        steer_before_rad, steer_after_rad, wheel_angle_before_rad, wheel_angle_after_rad)])
+    P = params.wheel_xy_m
+    R, t = kabsch_2d(P, _contact_points(params, psi, distance))
+    dth = float(np.arctan2(R[1, 0], R[0, 0]))
+    Q_chord = _contact_points(params, psi + 0.5 * dth, distance)
+    R_chord, t_chord = kabsch_2d(P, Q_chord)
+    return WheelFit(np.array([t[0], t[1], dth]), Q_chord - (P @ R_chord.T + t_chord))
 
 
 def twist_from_wheels(params: BaseParams, steer_rad: ArrayLike,
@@ -110,20 +161,24 @@ class OdomState:
         return cls(np.zeros(3), np.zeros((3, 3)))
 
 
-def motion_noise(params: BaseParams, motion: ArrayLike) -> NDArray[np.float64]:
+def motion_noise(params: BaseParams, motion: ArrayLike,
+                 slip_var: tuple[float, float] = (0.0, 0.0)) -> NDArray[np.float64]:
     """(3, 3) body-frame noise of one step: variances grow with distance and turn.
 
     diag(k_xy·s, k_xy·s, k_θ·|dθ| + k_θs·s) with s = ‖(dx, dy)‖, like a diff-drive odometry
-    whose errors accumulate as a random walk along the path.
+    whose errors accumulate as a random walk along the path, plus ``slip_var`` (m², rad²),
+    the step's share of the slip bound (:class:`WheelOdometry`).
     """
     dx, dy, dth = np.asarray(motion, dtype=np.float64)
     s = float(np.hypot(dx, dy))
-    var_xy = params.odom_var_xy_per_m * s
-    var_th = params.odom_var_yaw_per_rad * abs(float(dth)) + params.odom_var_yaw_per_m * s
+    var_xy = params.odom_var_xy_per_m * s + slip_var[0]
+    var_th = (params.odom_var_yaw_per_rad * abs(float(dth)) + params.odom_var_yaw_per_m * s
+              + slip_var[1])
     return np.diag([var_xy, var_xy, var_th])
 
 
-def integrate(state: OdomState, motion: ArrayLike, params: BaseParams) -> OdomState:
+def integrate(state: OdomState, motion: ArrayLike, params: BaseParams,
+              slip_var: tuple[float, float] = (0.0, 0.0)) -> OdomState:
     """Add one body-frame motion to the pose and propagate the covariance (first order)."""
     m = np.asarray(motion, dtype=np.float64)
     th = state.pose[2]
@@ -132,5 +187,102 @@ def integrate(state: OdomState, motion: ArrayLike, params: BaseParams) -> OdomSt
                   [0.0, 1.0, c * m[0] - s * m[1]],
                   [0.0, 0.0, 1.0]])
     G = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
-    cov = F @ state.covariance @ F.T + G @ motion_noise(params, m) @ G.T
+    cov = F @ state.covariance @ F.T + G @ motion_noise(params, m, slip_var) @ G.T
     return OdomState(compose(state.pose, m), 0.5 * (cov + cov.T))
+
+
+class SlipWindow:
+    """The wheels' disagreement over a trailing window: slip fraction ρ (dimensionless).
+
+    ρ = RMS_i ‖Σ misfit_i‖ / Σ s over the steps of the last ``window_s`` seconds, the Kabsch
+    misfit of each wheel (:class:`WheelFit`) summed in the body frame and divided by the
+    distance driven. Summing before the norm lets an encoder's count that falls between
+    two steps cancel (its misfit telescopes to one count), while a wheel that keeps
+    slipping, skidding or reading a wrong steering angle adds up.
+    """
+
+    def __init__(self, window_s: float) -> None:
+        self.window_s = window_s
+        self._steps: deque[tuple[float, NDArray[np.float64], float]] = deque()
+        self._misfit = np.zeros((4, 2))
+        self._distance_m = 0.0
+
+    def add(self, stamp_s: float, fit: WheelFit) -> float:
+        """Add one step's fit (ending at ``stamp_s``); the window's slip fraction ρ."""
+        step_m = float(np.hypot(fit.motion[0], fit.motion[1]))
+        self._steps.append((stamp_s, fit.misfit_m, step_m))
+        self._misfit = self._misfit + fit.misfit_m
+        self._distance_m += step_m
+        while self._steps and self._steps[0][0] <= stamp_s - self.window_s:
+            _, old_misfit, old_m = self._steps.popleft()
+            self._misfit = self._misfit - old_misfit
+            self._distance_m -= old_m
+        if self._distance_m <= 1e-6:  # standing still (or a spot turn's centre): no evidence
+            return 0.0
+        spread = float(np.sqrt(np.add.reduce(self._misfit * self._misfit, axis=None) / 4.0))
+        return spread / self._distance_m
+
+
+@dataclass
+class WheelOdometry:
+    """Kabsch odometry over a stream of joint readings, with a covariance that follows slip.
+
+    Each step's motion is :func:`wheel_fit`'s; its noise is :func:`motion_noise`'s random
+    walk plus, with ``odom_var_slip_gain`` > 0, a slip bound: the windowed slip fraction ρ
+    (:class:`SlipWindow`) is taken as an unknown bias of the wheels' travel, so the bound
+    on the position error grows by ρ·s per step (σ_xy ← σ_xy + g·ρ·s) and on the heading
+    by ρ·s / r (r the wheels' RMS lever arm about the centre), and each step adds the
+    variance (σ + Δσ)² − σ² of that growth. A build error (a servo's zero, a wheel's radius)
+    is a bias, not white noise, which is why the bound grows linearly and not as √s. The
+    twist's variance gains (g·ρ·v)² per component. ``g`` = 0 is the constant model.
+    """
+
+    params: BaseParams
+    state: OdomState = field(default_factory=OdomState.origin)
+    slip_fraction: float = 0.0
+    slip_bound_m: float = 0.0
+    slip_bound_rad: float = 0.0
+    _window: SlipWindow | None = None
+    _last: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
+
+    def __post_init__(self) -> None:
+        self._window = SlipWindow(self.params.odom_slip_window_s)
+        xy = self.params.wheel_xy_m
+        self._lever_m = float(np.sqrt(np.mean(np.sum((xy - xy.mean(axis=0)) ** 2, axis=1))))
+
+    def update(self, stamp_s: float, steer_rad: ArrayLike,
+               wheel_angle_rad: ArrayLike) -> NDArray[np.float64] | None:
+        """Take one joint reading; the body twist (v_x, v_y, θ̇) over the step, or None.
+
+        The first reading gives a zero twist (the start); a repeated or older stamp (a replay
+        restart) gives None: re-anchored there, no motion.
+        """
+        steer = np.asarray(steer_rad, dtype=np.float64)
+        wheels = np.asarray(wheel_angle_rad, dtype=np.float64)
+        last, self._last = self._last, (stamp_s, steer, wheels)
+        if last is None:
+            return np.zeros(3)
+        dt = stamp_s - last[0]
+        if dt <= 0.0:
+            return None
+        fit = wheel_fit(self.params, last[1], steer, last[2], wheels)
+        assert self._window is not None
+        self.slip_fraction = self._window.add(stamp_s, fit)
+        g = self.params.odom_var_slip_gain
+        step_m = float(np.hypot(fit.motion[0], fit.motion[1]))
+        grow_m = g * self.slip_fraction * step_m
+        grow_rad = grow_m / self._lever_m
+        slip_var = (grow_m * (2.0 * self.slip_bound_m + grow_m),
+                    grow_rad * (2.0 * self.slip_bound_rad + grow_rad))
+        self.slip_bound_m += grow_m
+        self.slip_bound_rad += grow_rad
+        self.state = integrate(self.state, fit.motion, self.params, slip_var)
+        return fit.motion / dt
+
+    def twist_covariance(self, twist: ArrayLike) -> NDArray[np.float64]:
+        """(3, 3) covariance of a twist from :meth:`update`: the constant plus (g·ρ·v)²."""
+        p = self.params
+        v = float(np.hypot(*np.asarray(twist, dtype=np.float64)[:2]))
+        extra = (p.odom_var_slip_gain * self.slip_fraction * v) ** 2
+        return np.diag([p.odom_twist_var_linear + extra, p.odom_twist_var_linear + extra,
+                        p.odom_twist_var_angular + extra / self._lever_m ** 2])

@@ -78,6 +78,11 @@ class BaseParams:
     odom_var_xy_per_m: float = 4e-4
     odom_var_yaw_per_rad: float = 1e-3
     odom_var_yaw_per_m: float = 1e-3
+    #: Slip-aware covariance (mario_base.odometry.WheelOdometry): the trailing window over
+    #: which the wheels' Kabsch misfit is summed (s), and the gain g on the slip bound it
+    #: implies (0: the constant model above; 1: the disagreement taken as a bias of its size).
+    odom_slip_window_s: float = 1.0
+    odom_var_slip_gain: float = 0.0
     #: Twist covariance of /wheel/odom: (m/s)² and (rad/s)².
     odom_twist_var_linear: float = 4e-4
     odom_twist_var_angular: float = 2.5e-3
@@ -98,11 +103,11 @@ class BaseParams:
                 raise ParamsError(msg)
             object.__setattr__(self, name, as_tuple)
         positive = ("wheel_radius_m", "max_wheel_rate_rad_s", "steer_limit_rad",
-                    "max_steer_rate_rad_s", "cmd_vel_timeout_s", "control_rate_hz",
-                    "singular_radius_m", "max_abs_linear_m_s", "max_abs_angular_rad_s",
-                    "min_linear_m_s", "min_angular_rad_s")
+                    "max_steer_rate_rad_s", "odom_slip_window_s", "cmd_vel_timeout_s",
+                    "control_rate_hz", "singular_radius_m", "max_abs_linear_m_s",
+                    "max_abs_angular_rad_s", "min_linear_m_s", "min_angular_rad_s")
         non_negative = ("odom_var_xy_per_m", "odom_var_yaw_per_rad", "odom_var_yaw_per_m",
-                        "odom_twist_var_linear", "odom_twist_var_angular",
+                        "odom_var_slip_gain", "odom_twist_var_linear", "odom_twist_var_angular",
                         "singular_blend_fraction")
         for name in positive + non_negative:
             value = getattr(self, name)

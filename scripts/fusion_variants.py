@@ -2,12 +2,15 @@
 
     uv run python scripts/fusion_variants.py BAG... [--config svo_wo_imu] \\
         [--set odom0_differential=false --set imu0_relative=false] [--at-stamps] \\
-        [--scale-covariance odom1=30]
+        [--scale-covariance odom1=30] [--base-set odom_var_slip_gain=1]
 
 For each bag: wheel odometry, VO and the live /odometry/filtered as recorded, then the
 offline runner (:func:`mario_fusion.offline.run_filter`, the node's own core) with
 mario_fusion/config/CONFIG.yaml, the drives' 50 Hz and every ``--set`` on top (values are
-YAML). One JSON line per bag. docs/fusion.md, *Which settings the camera drives ran*.
+YAML). ``--base-set`` re-runs the base's wheel odometry (:class:`WheelOdometry`) over the
+bag's /joint_states with those BaseParams and gives /wheel/odom's records the covariances it
+would have published. One JSON line per bag. docs/fusion.md, *Which settings the camera
+drives ran*.
 """
 
 from __future__ import annotations
@@ -16,12 +19,17 @@ import argparse
 import dataclasses
 import json
 
+import numpy as np
 import yaml
 
+from mario_base.odometry import WheelOdometry
+from mario_base.params import BaseParams
+from mario_base.ros_conversions import JOINT_NAMES, UNOBSERVED_VARIANCE
 from mario_fusion.bag_records import at_stamps, records_from_bag
 from mario_fusion.config import load_params_file, parse_params
 from mario_fusion.measurements import AnyMeasurement
 from mario_fusion.offline import run_filter
+from mario_tools.bag.reader import BagReader
 from mario_tools.drive import fusion_config_path
 from mario_tools.drive_metrics import estimate_drift
 from mario_tools.evaluate import trajectories_from_bag, trajectory_from_states
@@ -31,7 +39,7 @@ from mario_tools.metrics import Trajectory, path_length_m
 def _rmse(gt: Trajectory, est: Trajectory) -> tuple[float, float]:
     """(2-D, 3-D) average drift of ``est`` against ground truth (eq 6.6, as drives report), m."""
     d = estimate_drift(gt, est, path_length_m(gt.xyz))
-    return round(d["rmse_2d_m"], 3), round(d["rmse_3d_m"], 3)
+    return round(d["rmse_2d_m"], 4), round(d["rmse_3d_m"], 4)
 
 
 def _scaled(record: AnyMeasurement, k: float) -> AnyMeasurement:
@@ -40,6 +48,45 @@ def _scaled(record: AnyMeasurement, k: float) -> AnyMeasurement:
                for name in ("pose_covariance", "twist_covariance", "covariance")
                if hasattr(record, name)}
     return dataclasses.replace(record, **changes)
+
+
+def _ros_cov(cov3: np.ndarray) -> np.ndarray:
+    """A planar (x, y, yaw) covariance as /wheel/odom's 6 × 6 (the base's layout)."""
+    cov = np.diag([0.0, 0.0] + [UNOBSERVED_VARIANCE] * 3 + [0.0])
+    idx = (0, 1, 5)
+    cov[np.ix_(idx, idx)] = cov3
+    return cov
+
+
+def _rerun_wheel_odometry(bag: str, records: list[AnyMeasurement], sensor: str,
+                          base: BaseParams) -> list[AnyMeasurement]:
+    """``records`` with the wheel source's covariances as ``base`` would have published them."""
+    odom = WheelOdometry(base)
+    by_stamp: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    with BagReader(bag) as reader:
+        for _, msg in reader.decoded(["/joint_states"]):
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            pos = dict(zip(msg.name, msg.position, strict=True))
+            twist = odom.update(stamp, [pos[n] for n in JOINT_NAMES[:4]],
+                                [pos[n] for n in JOINT_NAMES[4:]])
+            if twist is not None:
+                by_stamp[round(stamp, 6)] = (odom.state.pose[:2].copy(),
+                                             _ros_cov(odom.state.covariance),
+                                             _ros_cov(odom.twist_covariance(twist)))
+    out, replaced = [], 0
+    for r in records:
+        if r.sensor == sensor and round(r.stamp_s, 6) in by_stamp:
+            xy, pose_cov, twist_cov = by_stamp[round(r.stamp_s, 6)]
+            if np.hypot(*(xy - r.position_m[:2])) > 1e-6:
+                msg = (f"{bag}: re-run wheel odometry is at {xy} where /wheel/odom was at "
+                       f"{r.position_m[:2]} (t = {r.stamp_s}): not the base's parameters")
+                raise SystemExit(msg)
+            r = dataclasses.replace(r, pose_covariance=pose_cov, twist_covariance=twist_cov)
+            replaced += 1
+        out.append(r)
+    if replaced == 0:
+        raise SystemExit(f"{bag}: no /wheel/odom record matched a /joint_states stamp")
+    return out
 
 
 def main() -> int:
@@ -56,6 +103,9 @@ def main() -> int:
     p.add_argument("--at-stamps", action="store_true",
                    help="replay at the header stamps, as the lockstep drive's node saw them, "
                         "not at the bag's receive times (a bag recorded under load lags)")
+    p.add_argument("--base-set", dest="base_sets", action="append", default=[],
+                   metavar="NAME=VALUE",
+                   help="re-run the base's wheel odometry with this BaseParams value")
     a = p.parse_args()
     params = load_params_file(fusion_config_path(a.config))
     params["frequency"] = 50.0  # as mario drive runs it
@@ -70,6 +120,11 @@ def main() -> int:
             if key in est:
                 row[key] = _rmse(gt, est[key])
         records = list(records_from_bag(bag, config))
+        if a.base_sets:
+            base = BaseParams.from_mapping(
+                {k: yaml.safe_load(v) for k, _, v in (i.partition("=") for i in a.base_sets)})
+            wheel = next(s.name for s in config.sensors if s.topic == "/wheel/odom")
+            records = _rerun_wheel_odometry(bag, records, wheel, base)
         for item in a.scales:
             source, _, k = item.partition("=")
             records = [_scaled(r, float(k)) if r.sensor == source else r for r in records]
