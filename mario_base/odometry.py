@@ -227,14 +227,16 @@ class SlipWindow:
 class WheelOdometry:
     """Kabsch odometry over a stream of joint readings, with a covariance that follows slip.
 
-    Each step's motion is :func:`wheel_fit`'s; its noise is :func:`motion_noise`'s random
-    walk plus, with ``odom_var_slip_gain`` > 0, a slip bound: the windowed slip fraction ρ
-    (:class:`SlipWindow`) is taken as an unknown bias of the wheels' travel, so the bound
-    on the position error grows by ρ·s per step (σ_xy ← σ_xy + g·ρ·s) and on the heading
-    by ρ·s / r (r the wheels' RMS lever arm about the centre), and each step adds the
-    variance (σ + Δσ)² − σ² of that growth. A build error (a servo's zero, a wheel's radius)
-    is a bias, not white noise, which is why the bound grows linearly and not as √s. The
-    twist's variance gains (g·ρ·v)² per component. ``g`` = 0 is the constant model.
+    Each step's motion is eq 4.13's; its noise is :func:`motion_noise`'s random walk plus,
+    with ``odom_var_slip_gain`` g > 0, a slip bound: the windowed slip fraction ρ
+    (:class:`SlipWindow`) is taken as an unknown bias of the wheels' travel, so the bound on
+    the position error grows by g·ρ·s per step and on the heading by g·ρ·s / r (r the
+    wheels' RMS lever arm about the centre), and each step adds the variance (σ + Δσ)² − σ²
+    of that growth: a bias integrates linearly, not as √s. The twist's variance gains
+    (g·ρ·v)². The misfit sees only the part of the wheels' error that differs from wheel to
+    wheel (speed-controlled wheels agree with each other while the tyres slide), about a
+    thirtieth of it on the twin's drives (docs/base.md), which is what g scales up.
+    g = 0 is the constant model, computed without the misfit.
     """
 
     params: BaseParams
@@ -265,10 +267,14 @@ class WheelOdometry:
         dt = stamp_s - last[0]
         if dt <= 0.0:
             return None
+        g = self.params.odom_var_slip_gain
+        if g == 0.0:  # the constant model: no second fit, no window
+            motion = wheel_motion(self.params, last[1], steer, last[2], wheels)
+            self.state = integrate(self.state, motion, self.params)
+            return motion / dt
         fit = wheel_fit(self.params, last[1], steer, last[2], wheels)
         assert self._window is not None
         self.slip_fraction = self._window.add(stamp_s, fit)
-        g = self.params.odom_var_slip_gain
         step_m = float(np.hypot(fit.motion[0], fit.motion[1]))
         grow_m = g * self.slip_fraction * step_m
         grow_rad = grow_m / self._lever_m

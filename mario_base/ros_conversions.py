@@ -123,7 +123,8 @@ def joint_state_to_ros(reading: JointReading) -> JointState:
     return msg
 
 
-def _planar_cov_to_ros(cov3: NDArray[np.float64]) -> list[float]:
+def planar_cov_to_ros(cov3: NDArray[np.float64]) -> list[float]:
+    """A (3, 3) covariance over (x, y, yaw) as /wheel/odom's row-major 6 × 6 (36 floats)."""
     cov = np.zeros((6, 6))
     for k in (2, 3, 4):
         cov[k, k] = UNOBSERVED_VARIANCE
@@ -151,9 +152,9 @@ def odometry_to_ros(pose: ArrayLike, pose_cov: ArrayLike, twist: ArrayLike,
     msg.pose.pose.position.x, msg.pose.pose.position.y = x, y
     msg.pose.pose.orientation.z = float(np.sin(th / 2))
     msg.pose.pose.orientation.w = float(np.cos(th / 2))
-    msg.pose.covariance = _planar_cov_to_ros(np.asarray(pose_cov, dtype=np.float64))
+    msg.pose.covariance = planar_cov_to_ros(np.asarray(pose_cov, dtype=np.float64))
     msg.twist.twist.linear.x, msg.twist.twist.linear.y, msg.twist.twist.angular.z = vx, vy, w
-    msg.twist.covariance = _planar_cov_to_ros(np.asarray(twist_cov, dtype=np.float64))
+    msg.twist.covariance = planar_cov_to_ros(np.asarray(twist_cov, dtype=np.float64))
     return msg
 
 

@@ -24,7 +24,7 @@ import yaml
 
 from mario_base.odometry import WheelOdometry
 from mario_base.params import BaseParams
-from mario_base.ros_conversions import JOINT_NAMES, UNOBSERVED_VARIANCE
+from mario_base.ros_conversions import JOINT_NAMES, planar_cov_to_ros
 from mario_fusion.bag_records import at_stamps, records_from_bag
 from mario_fusion.config import load_params_file, parse_params
 from mario_fusion.measurements import AnyMeasurement
@@ -52,10 +52,7 @@ def _scaled(record: AnyMeasurement, k: float) -> AnyMeasurement:
 
 def _ros_cov(cov3: np.ndarray) -> np.ndarray:
     """A planar (x, y, yaw) covariance as /wheel/odom's 6 × 6 (the base's layout)."""
-    cov = np.diag([0.0, 0.0] + [UNOBSERVED_VARIANCE] * 3 + [0.0])
-    idx = (0, 1, 5)
-    cov[np.ix_(idx, idx)] = cov3
-    return cov
+    return np.asarray(planar_cov_to_ros(cov3)).reshape(6, 6)
 
 
 def _rerun_wheel_odometry(bag: str, records: list[AnyMeasurement], sensor: str,
