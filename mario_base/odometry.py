@@ -234,8 +234,8 @@ class WheelOdometry:
     wheels' RMS lever arm about the centre), and each step adds the variance (σ + Δσ)² − σ²
     of that growth: a bias integrates linearly, not as √s. The twist's variance gains
     (g·ρ·v)². The misfit sees only the part of the wheels' error that differs from wheel to
-    wheel (speed-controlled wheels agree with each other while the tyres slide), about a
-    thirtieth of it on the twin's drives (docs/base.md), which is what g scales up.
+    wheel (speed-controlled wheels agree with each other while the tyres slide): a
+    thirtieth of it on the ideal twin, a hundredth in the field (docs/base.md). g scales it.
     g = 0 is the constant model, computed without the misfit.
     """
 
