@@ -97,6 +97,10 @@ class BaseControllerNode(Node):
             f"cmd_vel timeout {p.cmd_vel_timeout_s:g} s, "
             f"singularity avoidance {'on' if p.singularity_avoidance else 'off'} "
             f"(q = {p.singular_radius_m:g} m)")
+        if p.odom_var_slip_gain > 0.0:
+            self.get_logger().info(
+                f"wheel odometry covariance follows slip: gain {p.odom_var_slip_gain:g} on the "
+                f"Kabsch misfit over {p.odom_slip_window_s:g} s (docs/base.md)")
 
     def _now_s(self) -> float:
         return self.get_clock().now().nanoseconds * 1e-9
