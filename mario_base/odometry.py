@@ -9,7 +9,7 @@ points is the base's motion over the step, in the old body frame. Poses are
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -223,7 +223,6 @@ class SlipWindow:
         return spread / self._distance_m
 
 
-@dataclass
 class WheelOdometry:
     """Kabsch odometry over a stream of joint readings, with a covariance that follows slip.
 
@@ -239,17 +238,16 @@ class WheelOdometry:
     g = 0 is the constant model, computed without the misfit.
     """
 
-    params: BaseParams
-    state: OdomState = field(default_factory=OdomState.origin)
-    slip_fraction: float = 0.0
-    slip_bound_m: float = 0.0
-    slip_bound_rad: float = 0.0
-    _window: SlipWindow | None = None
-    _last: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
-
-    def __post_init__(self) -> None:
-        self._window = SlipWindow(self.params.odom_slip_window_s)
-        xy = self.params.wheel_xy_m
+    def __init__(self, params: BaseParams) -> None:
+        self.params = params
+        self.state = OdomState.origin()
+        #: The latest window's slip fraction ρ and the bounds it has built (m, rad).
+        self.slip_fraction = 0.0
+        self.slip_bound_m = 0.0
+        self.slip_bound_rad = 0.0
+        self._window = SlipWindow(params.odom_slip_window_s)
+        self._last: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
+        xy = params.wheel_xy_m
         self._lever_m = float(np.sqrt(np.mean(np.sum((xy - xy.mean(axis=0)) ** 2, axis=1))))
 
     def update(self, stamp_s: float, steer_rad: ArrayLike,
@@ -273,7 +271,6 @@ class WheelOdometry:
             self.state = integrate(self.state, motion, self.params)
             return motion / dt
         fit = wheel_fit(self.params, last[1], steer, last[2], wheels)
-        assert self._window is not None
         self.slip_fraction = self._window.add(stamp_s, fit)
         step_m = float(np.hypot(fit.motion[0], fit.motion[1]))
         grow_m = g * self.slip_fraction * step_m
