@@ -18,15 +18,20 @@ from __future__ import annotations
 import argparse
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from mario_tools import metrics
 from mario_tools.metrics import MetricsError, Trajectory
+
+if TYPE_CHECKING:
+    from mario_base.odometry import WheelOdometry
+    from mario_base.params import BaseParams
 
 GT_TOPIC = "/ground_truth/odom"
 ODOMETRY = "nav_msgs/msg/Odometry"
@@ -311,3 +316,24 @@ def run(args: argparse.Namespace) -> int:
 
     emit(result, args.json, human)
     return 0
+
+
+def wheel_odometry_over_bag(path: str | Path, params: BaseParams
+                            ) -> Iterator[tuple[float, WheelOdometry, NDArray[np.float64] | None]]:
+    """Re-run the base's wheel odometry over a bag's /joint_states, as the node ran it.
+
+    Yields ``(stamp_s, odometry, twist)`` after each reading: the WheelOdometry (its state
+    and slip figures, updated in place) and the reading's twist (None for a repeated stamp).
+    """
+    from mario_base.odometry import WheelOdometry
+    from mario_base.ros_conversions import JOINT_NAMES
+    from mario_tools.bag.reader import BagReader
+
+    odom = WheelOdometry(params)
+    with BagReader(path) as reader:
+        for _, msg in reader.decoded(["/joint_states"]):
+            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+            pos = dict(zip(msg.name, msg.position, strict=True))
+            twist = odom.update(stamp, [pos[n] for n in JOINT_NAMES[:4]],
+                                [pos[n] for n in JOINT_NAMES[4:]])
+            yield stamp, odom, twist

@@ -22,17 +22,19 @@ import json
 import numpy as np
 import yaml
 
-from mario_base.odometry import WheelOdometry
 from mario_base.params import BaseParams
-from mario_base.ros_conversions import JOINT_NAMES, planar_cov_to_ros
+from mario_base.ros_conversions import planar_cov_to_ros
 from mario_fusion.bag_records import at_stamps, records_from_bag
 from mario_fusion.config import load_params_file, parse_params
 from mario_fusion.measurements import AnyMeasurement
 from mario_fusion.offline import run_filter
-from mario_tools.bag.reader import BagReader
 from mario_tools.drive import fusion_config_path
 from mario_tools.drive_metrics import estimate_drift
-from mario_tools.evaluate import trajectories_from_bag, trajectory_from_states
+from mario_tools.evaluate import (
+    trajectories_from_bag,
+    trajectory_from_states,
+    wheel_odometry_over_bag,
+)
 from mario_tools.metrics import Trajectory, path_length_m
 
 
@@ -58,18 +60,12 @@ def _ros_cov(cov3: np.ndarray) -> np.ndarray:
 def _rerun_wheel_odometry(bag: str, records: list[AnyMeasurement], sensor: str,
                           base: BaseParams) -> list[AnyMeasurement]:
     """``records`` with the wheel source's covariances as ``base`` would have published them."""
-    odom = WheelOdometry(base)
     by_stamp: dict[float, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-    with BagReader(bag) as reader:
-        for _, msg in reader.decoded(["/joint_states"]):
-            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            pos = dict(zip(msg.name, msg.position, strict=True))
-            twist = odom.update(stamp, [pos[n] for n in JOINT_NAMES[:4]],
-                                [pos[n] for n in JOINT_NAMES[4:]])
-            if twist is not None:
-                by_stamp[round(stamp, 6)] = (odom.state.pose[:2].copy(),
-                                             _ros_cov(odom.state.covariance),
-                                             _ros_cov(odom.twist_covariance(twist)))
+    for stamp, odom, twist in wheel_odometry_over_bag(bag, base):
+        if twist is not None:
+            by_stamp[round(stamp, 6)] = (odom.state.pose[:2].copy(),
+                                         _ros_cov(odom.state.covariance),
+                                         _ros_cov(odom.twist_covariance(twist)))
     out, replaced = [], 0
     for r in records:
         if r.sensor == sensor and round(r.stamp_s, 6) in by_stamp:

@@ -152,25 +152,19 @@ def test_the_recorded_wheel_odometry_is_what_wheel_odometry_gives_over_its_joint
     """bags/mixed, recorded by the base node on the twin: the pure core reproduces it."""
     from pathlib import Path
 
-    from mario_base.ros_conversions import JOINT_NAMES
     from mario_tools.bag.reader import BagReader
+    from mario_tools.evaluate import wheel_odometry_over_bag
 
     bag = Path(__file__).resolve().parents[2] / "bags" / "mixed"
-    odom = WheelOdometry(BaseParams())
-    ours: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+    ours = {round(stamp, 6): (odom.state.pose[:2].copy(), odom.state.covariance.copy())
+            for stamp, odom, _ in wheel_odometry_over_bag(bag, BaseParams())}
     recorded: list[tuple[float, np.ndarray, np.ndarray]] = []
     with BagReader(bag) as reader:
-        for m, msg in reader.decoded(["/joint_states", "/wheel/odom"]):
+        for _, msg in reader.decoded(["/wheel/odom"]):
             stamp = round(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec, 6)
-            if m.topic == "/joint_states":
-                pos = dict(zip(msg.name, msg.position, strict=True))
-                odom.update(stamp, [pos[n] for n in JOINT_NAMES[:4]],
-                            [pos[n] for n in JOINT_NAMES[4:]])
-                ours[stamp] = (odom.state.pose[:2].copy(), odom.state.covariance.copy())
-            else:
-                cov = np.asarray(msg.pose.covariance).reshape(6, 6)[np.ix_((0, 1, 5), (0, 1, 5))]
-                p = msg.pose.pose.position
-                recorded.append((stamp, np.array([p.x, p.y]), cov))
+            cov = np.asarray(msg.pose.covariance).reshape(6, 6)[np.ix_((0, 1, 5), (0, 1, 5))]
+            p = msg.pose.pose.position
+            recorded.append((stamp, np.array([p.x, p.y]), cov))
     matched = [(r, ours[r[0]]) for r in recorded if r[0] in ours]
     assert len(matched) > 0.9 * len(recorded) > 1000
     for (_, xy, cov), (our_xy, our_cov) in matched:
