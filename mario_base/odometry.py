@@ -58,7 +58,12 @@ class WheelFit:
     @property
     def residual_m(self) -> float:
         """RMS over the four wheels of ‖misfit‖, m."""
-        return float(np.sqrt(np.add.reduce(self.misfit_m * self.misfit_m, axis=None) / 4.0))
+        return _rms_norm(self.misfit_m)
+
+
+def _rms_norm(misfit_m: NDArray[np.float64]) -> float:
+    """RMS over the wheels of each (4, 2) row's length."""
+    return float(np.sqrt(np.add.reduce(misfit_m * misfit_m, axis=None) / 4.0))
 
 
 def _contact_points(params: BaseParams, psi: NDArray[np.float64],
@@ -105,14 +110,14 @@ def wheel_fit(params: BaseParams, steer_before_rad: ArrayLike, steer_after_rad: 
     at 0.8 rad/s and 50 Hz) that is geometry, not slip. The misfit is therefore taken from a
     second fit with each wheel's travel turned by dθ/2; the motion stays eq 4.13's.
     """
+    motion = wheel_motion(params, steer_before_rad, steer_after_rad, wheel_angle_before_rad,
+                          wheel_angle_after_rad)
     psi, distance = _step_points(params, [np.asarray(a, dtype=np.float64) for a in (
         steer_before_rad, steer_after_rad, wheel_angle_before_rad, wheel_angle_after_rad)])
     P = params.wheel_xy_m
-    R, t = kabsch_2d(P, _contact_points(params, psi, distance))
-    dth = float(np.arctan2(R[1, 0], R[0, 0]))
-    Q_chord = _contact_points(params, psi + 0.5 * dth, distance)
+    Q_chord = _contact_points(params, psi + 0.5 * motion[2], distance)
     R_chord, t_chord = kabsch_2d(P, Q_chord)
-    return WheelFit(np.array([t[0], t[1], dth]), Q_chord - (P @ R_chord.T + t_chord))
+    return WheelFit(motion, Q_chord - (P @ R_chord.T + t_chord))
 
 
 def twist_from_wheels(params: BaseParams, steer_rad: ArrayLike,
@@ -219,8 +224,7 @@ class SlipWindow:
             self._distance_m -= old_m
         if self._distance_m <= 1e-6:  # standing still (or a spot turn's centre): no evidence
             return 0.0
-        spread = float(np.sqrt(np.add.reduce(self._misfit * self._misfit, axis=None) / 4.0))
-        return spread / self._distance_m
+        return _rms_norm(self._misfit) / self._distance_m
 
 
 class WheelOdometry:
@@ -249,6 +253,10 @@ class WheelOdometry:
         self._last: tuple[float, NDArray[np.float64], NDArray[np.float64]] | None = None
         xy = params.wheel_xy_m
         self._lever_m = float(np.sqrt(np.mean(np.sum((xy - xy.mean(axis=0)) ** 2, axis=1))))
+        self._twist_var = np.array([params.odom_twist_var_linear, params.odom_twist_var_linear,
+                                    params.odom_twist_var_angular])
+        self._constant_twist_cov = np.diag(self._twist_var)
+        self._constant_twist_cov.setflags(write=False)
 
     def update(self, stamp_s: float, steer_rad: ArrayLike,
                wheel_angle_rad: ArrayLike) -> NDArray[np.float64] | None:
@@ -284,8 +292,8 @@ class WheelOdometry:
 
     def twist_covariance(self, twist: ArrayLike) -> NDArray[np.float64]:
         """(3, 3) covariance of a twist from :meth:`update`: the constant plus (g·ρ·v)²."""
-        p = self.params
+        if self.slip_fraction == 0.0:  # gain 0, or no evidence yet: the constant (shared)
+            return self._constant_twist_cov
         v = float(np.hypot(*np.asarray(twist, dtype=np.float64)[:2]))
-        extra = (p.odom_var_slip_gain * self.slip_fraction * v) ** 2
-        return np.diag([p.odom_twist_var_linear + extra, p.odom_twist_var_linear + extra,
-                        p.odom_twist_var_angular + extra / self._lever_m ** 2])
+        extra = (self.params.odom_var_slip_gain * self.slip_fraction * v) ** 2
+        return np.diag(self._twist_var + np.array([extra, extra, extra / self._lever_m ** 2]))

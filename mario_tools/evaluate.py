@@ -326,14 +326,12 @@ def wheel_odometry_over_bag(path: str | Path, params: BaseParams
     and slip figures, updated in place) and the reading's twist (None for a repeated stamp).
     """
     from mario_base.odometry import WheelOdometry
-    from mario_base.ros_conversions import JOINT_NAMES
+    from mario_base.ros_conversions import joint_state_from_ros
     from mario_tools.bag.reader import BagReader
 
     odom = WheelOdometry(params)
     with BagReader(path) as reader:
         for _, msg in reader.decoded(["/joint_states"]):
-            stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
-            pos = dict(zip(msg.name, msg.position, strict=True))
-            twist = odom.update(stamp, [pos[n] for n in JOINT_NAMES[:4]],
-                                [pos[n] for n in JOINT_NAMES[4:]])
-            yield stamp, odom, twist
+            reading = joint_state_from_ros(msg)  # the node's own conversion and checks
+            twist = odom.update(reading.stamp_s, reading.steer_rad, reading.wheel_angle_rad)
+            yield reading.stamp_s, odom, twist
