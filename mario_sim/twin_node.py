@@ -19,6 +19,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
@@ -112,6 +113,20 @@ class TwinNode(Node):
             f"twin up: world={self.params.world} conditions={self.params.conditions} "
             f"seed={self.params.seed} camera={self.params.camera} "
             f"rtf={'max' if self.params.real_time_factor == 0 else self.params.real_time_factor}")
+
+    # Endpoints without rclpy's default QoS-event handlers (the "incompatible QoS / type"
+    # warnings; the other endpoint of a mismatch still logs its own). Each endpoint's two
+    # handlers are waitables that every executor wait walks in Python: with the twin's dozen
+    # endpoints a wait cost ~0.8 ms of CPU against ~0.3 ms without, on the lockstep's
+    # critical path (docs/sim.md, *Waits, waitables and a listener that batches*).
+    def create_publisher(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks", PublisherEventCallbacks(use_default_callbacks=False))
+        return super().create_publisher(*args, **kwargs)
+
+    def create_subscription(self, *args, **kwargs):
+        kwargs.setdefault("event_callbacks",
+                          SubscriptionEventCallbacks(use_default_callbacks=False))
+        return super().create_subscription(*args, **kwargs)
 
     def _on_command(self, msg: JointState) -> None:
         try:

@@ -20,6 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.subscription import Subscription
 from sensor_msgs.msg import CameraInfo, JointState, NavSatFix
 from std_msgs.msg import Bool
 
@@ -30,6 +31,8 @@ _RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
 _SENSOR = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
+#: wall seconds the monitor lets messages gather between takes (queues are 50 deep)
+_BATCH_S = 0.02
 ESTIMATE_TOPICS = ("/wheel/odom", "/vo/odom", "/vo/odom_corrected", "/vo/odom_filtered",
                    "/odometry/filtered")
 RECORD_TOPICS = {
@@ -58,6 +61,36 @@ def _stamp(msg: Any) -> float:
 def _pose_row(msg: Odometry) -> list[float]:
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
     return [_stamp(msg), p.x, p.y, p.z, q.x, q.y, q.z, q.w]
+
+
+def take_ready(node: Node, max_passes: int = 1000) -> int:
+    """Run the callbacks of every message already delivered to ``node``'s subscriptions.
+
+    rclpy's executor builds a new wait set and wraps each callback in a Task for every
+    message it hands over; a listener that only collects can take what is already waiting
+    straight from its subscriptions after one wait said something arrived (docs/sim.md,
+    *Waits, waitables and a listener that batches*). One message per subscription per pass,
+    in the order the subscriptions were made (as one executor wait takes them), passes
+    repeated until none is left or ``max_passes`` ran. Timers are left to the executor.
+    Returns the number of callbacks run.
+    """
+    total = 0
+    for _ in range(max_passes):
+        taken = 0
+        for sub in node.subscriptions:
+            with sub.handle:
+                info = sub.handle.take_message(sub.msg_type, sub.raw)
+            if info is None:
+                continue
+            taken += 1
+            if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                sub.callback(info[0])
+            else:
+                sub.callback(*info)
+        total += taken
+        if taken == 0:
+            break
+    return total
 
 
 class DriveMonitor:
@@ -215,6 +248,10 @@ class DriveMonitor:
             if self._gt_sub is None and self._vo_heard_or_late():
                 self._subscribe_gt()
             executor.spin_once(timeout_sec=0.05)
+            # the rest of what has arrived, without an executor wait per message, and
+            # then a pause to let the next batch gather: this listener needs no latency
+            take_ready(self.node)
+            stop.wait(_BATCH_S)
 
     def sim_time_s(self) -> float | None:
         """The latest ground-truth stamp (the twin's sim time), None before the first."""
