@@ -270,6 +270,15 @@ def _wait_for_commands(node: TwinNode, executor: SingleThreadedExecutor) -> None
     while time.monotonic() < deadline and not ready():
         node._pub_clock.publish(Clock(clock=conv.time_to_stamp(0.0)))
         executor.spin_once(timeout_sec=0.05)
+    if node.wait_for_commands_s > 0 and not ready():
+        missing = [t for t, n in node.wait_for_subscribers.items()
+                   if node.matched_subscribers(t) < n]
+        node.get_logger().warning(
+            f"start gate: still waiting after {node.wait_for_commands_s:g} s (a "
+            f"/joint_commands publisher: {node.count_publishers('/joint_commands') > 0}, "
+            f"ground-truth listeners {node.matched_subscribers('/ground_truth/odom')} of "
+            f"{node.wait_for_listeners}, topics short of subscribers: {missing or 'none'}); "
+            "starting anyway")
     # a writer reports a reader matched before that reader has matched the writer back,
     # and a reader drops samples from writers it does not know yet: the CI run of 26f718e
     # still lost the first HD720 pair (t = 0.01 s) after the gate. Hold time at 0 a moment

@@ -112,8 +112,10 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
         "twin.render_msaa_samples": args.msaa,
         "twin.real_time_factor": args.rtf,
         # until the base, the route and (camera) VO are up: VO compiles its numba kernels
-        # before it subscribes, 30-70 s on a fresh machine under load (cached afterwards)
-        "twin.wait_for_commands_s": 120.0,
+        # before it subscribes, 30-70 s on a fresh machine under load (cached afterwards),
+        # and 147 s in a CI run of 22 Dec beside other tests' drives, when a 120 s gate
+        # opened first and the drive began without VO (its first pairs unanswered)
+        "twin.wait_for_commands_s": 300.0,
         "twin.wait_for_listeners": 2,  # the route follower and this drive's monitor
         **lockstep_setup(),
         "route.route": args.route,

@@ -72,3 +72,27 @@ def test_a_stream_that_keeps_lapsing_stops_the_twin_loudly(tmp_path):
     text = log.read_text()
     assert code == 3, text[-2000:]
     assert "/cmd_vel lapsed 3 times" in text
+
+
+def test_a_start_gate_that_runs_out_says_what_it_still_waited_for(tmp_path):
+    """A drive whose VO (or base) is not up when the twin's start gate runs out begins
+    without it; the twin says so, naming what was missing, instead of starting silently."""
+    domain = free_domain_id()
+    try:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "mario_sim.twin_node", "--ros-args",
+             "-p", "world:=flat", "-p", "real_time_factor:=1.0", "-p", "wait_for_commands_s:=1.0",
+             "-p", 'wait_for_subscribers:=["/imu/data:1"]'],
+            env=graph_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        try:
+            out, _ = proc.communicate(timeout=8)
+        except subprocess.TimeoutExpired:
+            proc.terminate()
+            out, _ = proc.communicate(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        release_domain_id(domain)
+    assert "start gate: still waiting after 1 s" in out, out[-2000:]
+    assert "a /joint_commands publisher: False" in out
+    assert "topics short of subscribers: ['/imu/data']" in out
