@@ -78,21 +78,28 @@ def test_a_start_gate_that_runs_out_says_what_it_still_waited_for(tmp_path):
     """A drive whose VO (or base) is not up when the twin's start gate runs out begins
     without it; the twin says so, naming what was missing, instead of starting silently."""
     domain = free_domain_id()
+    log = tmp_path / "twin.log"
+    wanted = "start gate: still waiting after 1 s"
     try:
-        proc = subprocess.Popen(
-            [sys.executable, "-m", "mario_sim.twin_node", "--ros-args",
-             "-p", "world:=flat", "-p", "real_time_factor:=1.0", "-p", "wait_for_commands_s:=1.0",
-             "-p", 'wait_for_subscribers:=["/imu/data:1"]'],
-            env=graph_env(domain), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        try:
-            out, _ = proc.communicate(timeout=8)
-        except subprocess.TimeoutExpired:
-            proc.terminate()
-            out, _ = proc.communicate(timeout=10)
+        with log.open("w") as out:
+            twin = subprocess.Popen(
+                [sys.executable, "-m", "mario_sim.twin_node", "--ros-args",
+                 "-p", "world:=flat", "-p", "real_time_factor:=1.0",
+                 "-p", "wait_for_commands_s:=1.0", "-p", 'wait_for_subscribers:=["/imu/data:1"]'],
+                env=graph_env(domain), stdout=out, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 90  # the twin's start-up is seconds, more on a busy CI
+        while wanted not in log.read_text() and twin.poll() is None \
+                and time.monotonic() < deadline:
+            time.sleep(0.2)
     finally:
-        if proc.poll() is None:
-            proc.kill()
+        if twin.poll() is None:
+            twin.terminate()
+            try:
+                twin.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                twin.kill()
         release_domain_id(domain)
-    assert "start gate: still waiting after 1 s" in out, out[-2000:]
-    assert "a /joint_commands publisher: False" in out
-    assert "topics short of subscribers: ['/imu/data']" in out
+    text = log.read_text()
+    assert wanted in text, text[-2000:]
+    assert "a /joint_commands publisher: False" in text
+    assert "topics short of subscribers: ['/imu/data']" in text
