@@ -4,12 +4,42 @@ from __future__ import annotations
 
 import os
 import random
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = REPO.parent / "shared" / "data"
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Compile VO's numba kernels into their on-disk cache once, before any worker starts.
+
+    On a fresh clone the cache is empty, and every process that runs VO first (each xdist
+    worker's in-process VO tests, each drive's VO node) would compile the same kernels at the
+    same time: 45 s alone on one core, 150-220 s when several compile at once beside the other
+    tests. Here it runs once in a child process (3 s when the cache is already warm); workers
+    and drives then load it. Runs only in the controller (xdist workers carry ``workerinput``).
+    """
+    if hasattr(config, "workerinput") or config.option.collectonly:
+        return
+    t0 = time.monotonic()
+    code = "from mario_vo.kernels import warm_up; warm_up()"
+    try:
+        done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                              timeout=600, check=False)
+    except subprocess.TimeoutExpired:
+        print("VO kernel warm-up: still compiling after 600 s; tests will compile on their own")
+        return
+    took = time.monotonic() - t0
+    if done.returncode != 0:
+        print(f"VO kernel warm-up failed after {took:.0f} s (tests will compile on their own):\n"
+              + done.stderr[-2000:])
+    else:
+        print(f"VO kernel warm-up (numba cache): {took:.1f} s")
 
 
 @pytest.fixture(scope="session")
