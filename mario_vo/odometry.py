@@ -67,18 +67,24 @@ class FrameResult:
 
 
 def to_gray(image: NDArray[np.uint8], encoding: str = "mono8") -> NDArray[np.uint8]:
-    """A (H, W) uint8 grayscale image from mono8 / rgb8 / bgr8 arrays."""
+    """A (H, W) uint8 grayscale image from mono8 / rgb8 / bgr8 arrays, C-contiguous and
+    writable. numba specialises the kernels on those flags: a read-only message buffer (what
+    a ROS Image or a bag gives) made a drive's VO compile a second copy of ``refine_views``
+    at its second frame, 15 s under load, after :func:`mario_vo.kernels.warm_up` had
+    compiled the writable one (a CI drive lost four pairs to it on 22 Dec)."""
     img = np.asarray(image)
     if img.dtype != np.uint8:
         msg = f"images must be uint8, got dtype {img.dtype}"
         raise StereoImageError(msg)
-    if img.ndim == 2:
-        return img
     if img.ndim == 3 and img.shape[2] == 3:
         code = cv2.COLOR_BGR2GRAY if encoding.lower().startswith("bgr") else cv2.COLOR_RGB2GRAY
         return cv2.cvtColor(np.ascontiguousarray(img), code)
     if img.ndim == 3 and img.shape[2] == 1:
-        return img[:, :, 0]
+        img = img[:, :, 0]
+    if img.ndim == 2:
+        if img.flags.c_contiguous and img.flags.writeable:
+            return img
+        return np.array(img, order="C")  # a copy: about 30 µs for a VGA image
     msg = f"images must be (H, W) or (H, W, 3), got shape {img.shape}"
     raise StereoImageError(msg)
 

@@ -337,3 +337,32 @@ def test_left_rotate_matches_numpy_so3_exp_times_r() -> None:
             K = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
             want = (np.eye(3) + a * K + b * (K @ K)) @ R
             np.testing.assert_array_equal(kernels._left_rotate(w[0], w[1], w[2], R), want)
+
+
+def test_frames_from_read_only_buffers_compile_nothing_after_warm_up() -> None:
+    """What a drive's VO node does: warm up, then take images from message buffers (read-only
+    arrays). numba specialises on the writable flag, so before ``to_gray`` copied such images
+    the second frame compiled a second ``refine_views`` (15 s under load: a CI drive's twin
+    lapsed waiting for VO and four pairs were lost)."""
+    from numba.core.registry import CPUDispatcher
+
+    from mario_vo import window
+    from mario_vo.camera import StereoCamera
+    from mario_vo.odometry import StereoOdometry
+    from mario_vo.synthetic import render_sequence
+
+    kernels.warm_up()
+    compiled = {f"{mod.__name__}.{name}": f for mod in (kernels, window)
+                for name, f in vars(mod).items() if isinstance(f, CPUDispatcher)}
+    before = {name: len(f.signatures) for name, f in compiled.items()}
+    camera = StereoCamera(350.0, 336.0, 188.0, 0.12, 672, 376)  # the twin's VGA camera
+    vo = StereoOdometry(camera)
+    results = []
+    for left, right, _ in render_sequence(camera, 4):
+        left.setflags(write=False)
+        right.setflags(write=False)
+        results.append(vo.process(left, right))
+    assert [r.failed for r in results] == [True, False, False, False]  # the first initialises
+    grown = {name: len(f.signatures) - before[name] for name, f in compiled.items()
+             if len(f.signatures) > before[name]}
+    assert grown == {}, f"compiled after warm_up: {grown}"
