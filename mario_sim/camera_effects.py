@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import ndtri
 
 from mario_description.worlds import Tree
 
@@ -168,6 +169,29 @@ def noise_sigma(pre_gain: NDArray[np.float32], gain: float, base_std: float,
                 dark_std: float) -> NDArray[np.float32]:
     """Per-pixel noise std (grey levels) after the exposure gain: g·(σ₀ + σ_dark·(1 − L/255))."""
     return gain * (base_std + dark_std * (1 - np.clip(pre_gain, 0, 255) / 255.0))
+
+
+#: The 2^16 equal-probability quantiles of N(0, 1). Looking one up per pixel with 16 random
+#: bits is about 5x cheaper than numpy's Gaussian sampler on an HD720 image (docs/sim.md); the
+#: tails stop at +-4.3 sigma, which image noise in grey levels never needs.
+_NORMAL_QUANTILES = ndtri((np.arange(2**16) + 0.5) / 2**16).astype(np.float32)
+
+
+def pixel_noise(rng: np.random.Generator, shape: tuple[int, ...]) -> NDArray[np.float32]:
+    """Independent standard-normal samples, one per pixel (from the quantile table)."""
+    n = math.prod(shape)
+    idx = np.frombuffer(rng.bytes(2 * n), dtype=np.uint16).reshape(shape)
+    return np.take(_NORMAL_QUANTILES, idx)
+
+
+def add_noise_u8(img: NDArray[np.uint8], std: float,
+                 rng: np.random.Generator) -> NDArray[np.uint8]:
+    """``img`` plus Gaussian noise of ``std`` grey levels, clipped to 0..255 and truncated."""
+    out = pixel_noise(rng, img.shape)
+    out *= np.float32(std)
+    out += img
+    np.clip(out, 0, 255, out=out)
+    return out.astype(np.uint8)
 
 
 def light_scale(xy_m: NDArray[np.float64], variation: float, wavelength_m: float,

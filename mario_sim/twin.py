@@ -383,7 +383,7 @@ class Twin:
                 img = (fx.motion_blur(img, du, dv) if img.ndim == 2 else np.stack(
                     [fx.motion_blur(img[..., k], du, dv) for k in range(3)], -1))
             sigma = fx.noise_sigma(rad, gain, self.params.image_noise_std, c.dark_noise_std)
-            img = img + sigma * self._image_rng.standard_normal(img.shape, np.float32)
+            img = img + sigma * fx.pixel_noise(self._image_rng, img.shape)
             out.append(np.clip(img, 0, 255).astype(np.uint8))
         self.camera_state = {"exposure_gain": gain, "sun_scale": sun, "blur_px_p95": streak}
         return out[0], out[1]
@@ -397,8 +397,7 @@ class Twin:
             if self.params.image_encoding == "mono8":
                 img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
             if self.params.image_noise_std > 0:
-                noise = self._image_rng.normal(0, self.params.image_noise_std, img.shape)
-                img = np.clip(img + noise, 0, 255).astype(np.uint8)
+                img = fx.add_noise_u8(img, self.params.image_noise_std, self._image_rng)
             images.append(img)
         return images[0], images[1]
 

@@ -104,6 +104,31 @@ def test_noise_grows_in_the_dark_and_with_the_exposure_gain():
     assert fx.noise_sigma(np.float32(20), 2.0, 2.0, 6.0) == pytest.approx(2 * dark)
 
 
+def test_pixel_noise_is_standard_normal_and_independent_from_pixel_to_pixel():
+    raw = fx.pixel_noise(np.random.default_rng(1), (720, 1280))
+    assert raw.dtype == np.float32 and raw.shape == (720, 1280)
+    z = raw.astype(np.float64)
+    assert abs(z.mean()) < 0.005 and z.std() == pytest.approx(1.0, abs=0.005)
+    # the normal distribution's 1- and 2-sigma shares (68.27 %, 95.45 %)
+    assert np.mean(np.abs(z) < 1) == pytest.approx(0.6827, abs=0.002)
+    assert np.mean(np.abs(z) < 2) == pytest.approx(0.9545, abs=0.002)
+    assert abs(np.corrcoef(z[:, 1:].ravel(), z[:, :-1].ravel())[0, 1]) < 0.005
+    again = fx.pixel_noise(np.random.default_rng(1), (720, 1280))
+    assert np.array_equal(again, raw)  # seeded
+    assert not np.array_equal(fx.pixel_noise(np.random.default_rng(2), (4, 4)), again[:4, :4])
+
+
+def test_noise_on_a_grey_image_has_the_asked_std_and_stays_in_range():
+    rng = np.random.default_rng(0)
+    grey = fx.add_noise_u8(np.full((400, 600), 100, np.uint8), 2.0, rng)
+    assert grey.dtype == np.uint8
+    # floor(100 + n): the spread of n (plus 1/12 grey level² of truncation), mean 100 - 0.5
+    assert grey.astype(float).std() == pytest.approx(np.sqrt(4 + 1 / 12), abs=0.02)
+    assert grey.mean() == pytest.approx(99.5, abs=0.02)
+    ends = fx.add_noise_u8(np.array([[0, 255]] * 1000, np.uint8), 5.0, rng)
+    assert ends.min() == 0 and ends.max() == 255  # clipped, not wrapped around
+
+
 @pytest.mark.slow
 def test_field_camera_frames_differ_from_ideal_only_by_the_effects():
     frames = {}
