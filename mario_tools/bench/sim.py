@@ -37,6 +37,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--camera", choices=("off", "vga", "hd720"), default="off",
                         help="also time one stereo pair (render + camera effects) per preset")
     parser.add_argument("--frames", type=int, default=12, help="stereo pairs timed per preset")
+    parser.add_argument("--msaa", type=int, choices=(0, 2, 4, 8), default=None,
+                        help="antialiasing samples of the timed pairs (default: the twin's)")
     parser.add_argument("--repeats", type=int, default=2,
                         help="graph figures: alternate the presets this many times (median)")
     parser.add_argument("--json", action="store_true")
@@ -87,14 +89,16 @@ def physics_interleaved(world: str, presets: list[str], sim_s: float,
     return {c: sim / w for c, w in wall.items()}, best_step
 
 
-def stereo_pair_ms(world: str, presets: list[str], camera: str,
-                   frames: int) -> dict[str, dict[str, float]]:
+def stereo_pair_ms(world: str, presets: list[str], camera: str, frames: int,
+                   msaa: int | None = None) -> dict[str, dict[str, float]]:
     """Wall ms per stereo pair as the twin makes it (render, and in field conditions the
     depth read-back, shade, exposure, blur and noise), presets interleaved frame by frame:
     median and best."""
     from mario_sim.twin import Twin, TwinParams
 
-    twins = {c: Twin(TwinParams(world=world, conditions=c, camera=camera)) for c in presets}
+    extra = {} if msaa is None else {"render_msaa_samples": msaa}
+    twins = {c: Twin(TwinParams(world=world, conditions=c, camera=camera, **extra))
+             for c in presets}
     times: dict[str, list[float]] = {c: [] for c in presets}
     for twin in twins.values():  # settle and drive off, so blur and shade have work to do
         twin.command(np.full(4, 0.1), np.full(4, 6.0))
@@ -164,7 +168,7 @@ def run(args: argparse.Namespace) -> int:
     figures: dict[str, dict[str, float]] = {c: {"rtf_physics": rtf[c]} for c in presets}
     if args.camera != "off":
         progress(f"bench sim: {args.frames} {args.camera} stereo pairs per preset, interleaved")
-        pair = stereo_pair_ms(args.world, presets, args.camera, args.frames)
+        pair = stereo_pair_ms(args.world, presets, args.camera, args.frames, args.msaa)
         result["stereo_pair_ms"] = pair
         for c in presets:
             figures[c]["stereo_pair_ms"] = pair[c]["median"]
