@@ -98,6 +98,40 @@ class ShadeMap:
         return cv2.remap(self.shade, gx.astype(np.float32), gy.astype(np.float32),
                          cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
 
+    def on_pixels(self, depth_m: NDArray[np.float32], x: NDArray[np.float32],
+                  y: NDArray[np.float32], pose_world: NDArray[np.float64],
+                  ) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
+        """``at(world_points(depth, x, y, pose))`` and the points' world height, per pixel.
+
+        Both are affine in the depth along each pixel's ray, so they cost a multiply-add per
+        pixel on coefficients linear in (x, y), instead of the (H, W, 3) world points (about
+        a quarter of a field-conditions HD720 pair before, docs/sim.md)."""
+        r, t = pose_world[:3, :3], pose_world[:3, 3]
+        # world p = d·(R·[x, y, 1]) + t; its ground cell along the sun: (p_xy − p_z/s_z·s_xy
+        # − origin) / cell, and its height p_z: each is d·(a·x + b·y + c) + e
+        k = np.array([SUN_DIR[0] / SUN_DIR[2], SUN_DIR[1] / SUN_DIR[2]])
+        rows = np.stack([(r[0] - k[0] * r[2]) / self.cell_m, (r[1] - k[1] * r[2]) / self.cell_m,
+                         r[2]])
+        offs = np.array([(t[0] - k[0] * t[2] - self.x0_m) / self.cell_m,
+                         (t[1] - k[1] * t[2] - self.y0_m) / self.cell_m, t[2]])
+        gx, gy, z = (_affine_along_rays(depth_m, x, y, row, off)
+                     for row, off in zip(rows, offs, strict=True))
+        shade = cv2.remap(self.shade, gx, gy, cv2.INTER_LINEAR,
+                          borderMode=cv2.BORDER_CONSTANT, borderValue=0.0)
+        return shade, z
+
+
+def _affine_along_rays(depth_m: NDArray[np.float32], x: NDArray[np.float32],
+                       y: NDArray[np.float32], abc: NDArray[np.float64],
+                       e: float) -> NDArray[np.float32]:
+    """d·(a·x + b·y + c) + e per pixel, in float32 without (H, W, 3) temporaries."""
+    out = x * np.float32(abc[0])
+    out += y * np.float32(abc[1])
+    out += np.float32(abc[2])
+    out *= depth_m
+    out += np.float32(e)
+    return out
+
 
 def pixel_rays(width: int, height: int, f_px: float, cu_px: float,
                cv_px: float) -> tuple[NDArray[np.float32], NDArray[np.float32]]:
@@ -124,12 +158,28 @@ def image_flow_px_s(depth_m: NDArray[np.float32], x: NDArray[np.float32],
     twist (v, ω) in the optical frame: ẋ = (−v_x + x v_z)/Z + x y ω_x − (1 + x²) ω_y + y ω_z,
     ẏ = (−v_y + y v_z)/Z + (1 + y²) ω_x − x y ω_y − x ω_z.
     """
-    vx, vy, vz = (float(c) for c in v_cam_m_s)
-    wx, wy, wz = (float(c) for c in w_cam_rad_s)
-    inv_z = 1.0 / np.maximum(depth_m, 0.05)
-    xd = (-vx + x * vz) * inv_z + x * y * wx - (1 + x * x) * wy + y * wz
-    yd = (-vy + y * vz) * inv_z + (1 + y * y) * wx - x * y * wy - x * wz
-    return f_px * xd, f_px * yd
+    f = np.float32(f_px)
+    vx, vy, vz = (np.float32(c) * f for c in v_cam_m_s)
+    wx, wy, wz = (np.float32(c) * f for c in w_cam_rad_s)
+    inv_z = np.maximum(depth_m, np.float32(0.05))
+    np.reciprocal(inv_z, out=inv_z)
+    xy = x * y
+    # in place, f folded into the twist: an HD720 frame's flow in half the time
+    xd = x * vz
+    xd -= vx
+    xd *= inv_z
+    xd += wx * xy
+    xd -= wy * (x * x)
+    xd += wz * y
+    xd -= wy
+    yd = y * vz
+    yd -= vy
+    yd *= inv_z
+    yd += wx * (y * y)
+    yd -= wy * xy
+    yd -= wz * x
+    yd += wx
+    return xd, yd
 
 
 def motion_blur(img: NDArray[np.float32], du_px: NDArray[np.float32],

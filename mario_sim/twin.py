@@ -360,11 +360,11 @@ class Twin:
             light = np.full(depth.shape, sun, dtype=np.float32)
             if self._shade is not None:
                 pose = pose_left if side == "left" else self.physics.camera_pose_world(side)
-                pts = fx.world_points(depth, x, y, pose)
+                shade, z_world = self._shade.on_pixels(depth, x, y, pose)
                 # below the canopies only (their bottoms at 0.6-1.2 m; their own undersides are
                 # dark from MuJoCo's shading): fade the shade out over that band
-                below = np.clip((1.2 - pts[..., 2]) / 0.6, 0, 1) * (depth < self._far_m)
-                light *= 1 - self._shade.at(pts) * below
+                below = np.clip((1.2 - z_world) / 0.6, 0, 1) * (depth < self._far_m)
+                light *= 1 - shade * below
             gain_px = (1 - fx.SUN_SHARE) + fx.SUN_SHARE * light
             rads.append(raw * (gain_px if raw.ndim == 2 else gain_px[..., None]))
             raws.append(raw)

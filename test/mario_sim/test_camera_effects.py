@@ -89,6 +89,29 @@ def test_shade_falls_where_the_sun_is_blocked_by_a_canopy():
     assert shade.at(sunny)[0, 0] < 0.05
 
 
+def test_shade_on_pixels_equals_the_shade_at_the_pixels_world_points():
+    """The per-pixel shortcut against its definition: world points, then the map lookup."""
+    trees = tuple(Tree(2.0 + 1.5 * k, 4.0 + (k % 2), 0.08, 1.0, 0.7) for k in range(5))
+    shade = fx.ShadeMap.from_trees(trees, (-2.0, 14.0, -2.0, 14.0), np.random.default_rng(3))
+    x, y = fx.pixel_rays(CAM.width_px, CAM.height_px, CAM.f_px, CAM.cu_px, CAM.cv_px)
+    rng = np.random.default_rng(4)
+    depth = rng.uniform(0.5, 12.0, x.shape).astype(np.float32)
+    yaw, pitch = 0.4, 0.25  # a camera 0.8 m up, looking along +x and down a little
+    cz, sz, cp, sp = np.cos(yaw), np.sin(yaw), np.cos(pitch), np.sin(pitch)
+    fwd = np.array([cz * cp, sz * cp, -sp])
+    right = np.array([sz, -cz, 0.0])
+    pose = np.eye(4)
+    pose[:3, :3] = np.column_stack([right, np.cross(fwd, right), fwd])  # optical x, y, z
+    pose[:3, 3] = [1.0, 3.0, 0.8]
+    pts = fx.world_points(depth, x, y, pose)
+    fast, z = shade.on_pixels(depth, x, y, pose)
+    np.testing.assert_allclose(z, pts[..., 2], atol=2e-4)
+    reference = shade.at(pts)
+    assert 0.05 < np.mean(reference > 0.5) < 0.95  # some pixels shaded, some not
+    np.testing.assert_allclose(fast, reference, atol=0.02)
+    assert np.mean(np.abs(fast - reference) > 1e-3) < 0.01
+
+
 def test_auto_exposure_lags_a_brightness_step_by_its_time_constant():
     ae = fx.AutoExposure(tau_s=0.5)
     assert ae.update(1.0, 0.1) == 1.0  # starts settled
