@@ -113,6 +113,12 @@ def _kitti_spread(d: dict[str, Any]) -> str:
                  _fmt(_get(d, "ate_rmse_aligned_m"), " m", 3))
 
 
+def _hd720(d: dict[str, Any]) -> str:
+    """HD720 drive: VO frames / pairs rendered; real-time factor; VO 2-D drift %."""
+    return (f"{_get(d, 'vo_frames.total')} / {_get(d, 'vo_frames.pairs_rendered')}; "
+            f"{_fmt(d.get('sim_rtf'), '', 2)}; {_fmt(_get(d, 'vo.err_2d_pct'), ' %', 3)}")
+
+
 SHORT = ("drive", "--route", "rectangle:2x1")
 #: the camera loop under field conditions: three seeds, not five (each run is ~15 min here)
 ORCHARD_VGA_FIELD = ("drive", "--route", "orchard-loop", "--camera", "vga", "--conditions",
@@ -172,6 +178,20 @@ DRIVES = (
         lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'))} / {_fmt(_get(d, 'vo.err_3d_pct'))}; "
                   f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
         "libviso2 8.1 %, with IMU 1.3 % (Table 6.3: 1.09 m)", quick=None, field_variant=True),
+    Row("rectangle_25x15_vga_rtf", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
+                                    "--camera", "vga", "--no-report"),
+        "the same drive: real-time factor / VO ms per frame inside the drive, median",
+        lambda d: _join(_fmt(d.get("sim_rtf"), "", 2),
+                        _fmt(_get(d, "vo_ms_per_frame.median"), " ms", 1)),
+        "issue 12 floor: real-time factor ≥ 1.5", quick=None, runs_as="rectangle_25x15_vga",
+        field_variant=True),
+    Row("hd720_6x4", ("drive", "--route", "rectangle:6x4", "--camera", "hd720", "--no-report"),
+        "HD720 through the graph: VO frames / pairs rendered; real-time factor; VO 2-D drift",
+        _hd720, "issue 12 floor: every pair, real-time factor ≥ 0.5", quick=None),
+    Row("hd720_6x4_msaa0", ("drive", "--route", "rectangle:6x4", "--camera", "hd720",
+                            "--msaa", "0", "--no-report"),
+        "the same without antialiasing (`--msaa 0`, docs/sim.md)", _hd720,
+        "issue 12 floor: every pair, real-time factor ≥ 0.5", quick=None),
     Row("orchard_wo_imu", ("drive", "--route", "orchard-loop", "--no-report"),
         "WO + IMU fusion 2-D drift, %", lambda d: _fmt(_get(d, "fused.err_2d_pct"), " %"),
         "– (target ≤ 1.9 %)", quick=None, field_variant=True),
