@@ -79,12 +79,20 @@ def _ut(sigmas: NDArray[np.float64], wm: NDArray[np.float64], wc: NDArray[np.flo
     return x, (y.T * wc) @ y + noise
 
 
-class _Ukf(UnscentedKalmanFilter):
-    """filterpy's UKF with the process sigmas and the cross variance in vectorised calls."""
+class _SigmaPoints(MerweScaledSigmaPoints):
+    """filterpy's scaled sigma points, its 2n + 1 rows x, x + U_k, x − U_k (U = the upper
+    Cholesky factor of (n + λ) P) built in one expression: filterpy's loop over the columns
+    was a quarter of a UKF replay of robot_localization's bag 1."""
 
-    def compute_process_sigmas(self, dt, fx=None, **fx_args):
-        sigmas = self.points_fn.sigma_points(self.x, self.P)
-        self.sigmas_f = propagate(sigmas, dt)
+    def sigma_points(self, x, P):
+        x = np.asarray(x, dtype=np.float64).reshape(self.n)
+        lambda_ = self.alpha**2 * (self.n + self.kappa) - self.n
+        U = self.sqrt((lambda_ + self.n) * np.atleast_2d(P))
+        return np.vstack([x, x + U, x - U])
+
+
+class _Ukf(UnscentedKalmanFilter):
+    """filterpy's UKF with the cross variance in one vectorised call."""
 
     def cross_variance(self, x, z, sigmas_f, sigmas_h):
         dx = self.residual_x(sigmas_f, x)
@@ -92,7 +100,7 @@ class _Ukf(UnscentedKalmanFilter):
         return (dx.T * self.Wc) @ dz
 
 
-def _no_fx(x: NDArray[np.float64], dt: float) -> NDArray[np.float64]:  # replaced above
+def _no_fx(x: NDArray[np.float64], dt: float) -> NDArray[np.float64]:  # Ukf.predict propagates
     return x
 
 
@@ -104,7 +112,7 @@ class Ukf(Ekf):
                  alpha: float = 0.001, kappa: float = 0.0, beta: float = 2.0) -> None:
         # x ± columns of the root (angles beyond ±π are fine: the model and the
         # residuals work on the circle).
-        self.points = MerweScaledSigmaPoints(STATE_SIZE, alpha=alpha, beta=beta, kappa=kappa)
+        self.points = _SigmaPoints(STATE_SIZE, alpha=alpha, beta=beta, kappa=kappa)
         self._ukf = _Ukf(dim_x=STATE_SIZE, dim_z=1, dt=0.0, hx=None, fx=_no_fx,
                          points=self.points, x_mean_fn=_mean_x, residual_x=_residual_x)
         super().__init__(process_noise, initial_covariance, two_d_mode)
@@ -113,13 +121,12 @@ class Ukf(Ekf):
         """Sigma points through the model, their weighted mean and covariance + Q·dt."""
         if dt_s <= 0.0:
             return
-        u = self._ukf
-        u.x = self.state.copy()
-        u.P = self.covariance.copy()
-        u.Q = self.process_noise * dt_s
-        u.predict(dt=dt_s, UT=_ut)
-        self.state = np.asarray(u.x, dtype=np.float64)
-        self.covariance = np.asarray(u.P, dtype=np.float64)
+        # filterpy's predict with our transfer function, less its last step (sigma points
+        # drawn again from the prior, which correct() draws itself from the current state)
+        p = self.points
+        sigmas_f = propagate(p.sigma_points(self.state, self.covariance), dt_s)
+        self.state, self.covariance = _ut(sigmas_f, p.Wm, p.Wc, self.process_noise * dt_s,
+                                          _mean_x, _residual_x)
         self._post_step()
 
     def correct(self, m: Measurement) -> Correction:
