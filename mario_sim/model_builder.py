@@ -233,8 +233,11 @@ def _world_xml(world: World) -> list[str]:
                f'<geom name="ground_visual" type="hfield" hfield="terrain_visual" pos="{pos}" '
                'material="ground" class="foliage" group="0"/>']
     else:
+        # the third size is the grid MuJoCo tessellates the plane into for per-vertex
+        # lighting: at 0.1 m software GL spent a quarter of an HD720 render on its thousands
+        # of quads; at 2 m the image differs by at most 2 grey levels (docs/sim.md)
         out = [f'<geom name="ground" type="plane" pos="{cx:.6g} {cy:.6g} 0" '
-               f'size="{hx:.6g} {hy:.6g} 0.1" material="ground" class="terrain"/>']
+               f'size="{hx:.6g} {hy:.6g} 2" material="ground" class="terrain"/>']
     sink = _SINK_M if world.terrain is not None and world.terrain.params.rough else 0.0
     for k, tree in enumerate(world.trees):
         z = _ground_z(world, tree.x_m, tree.y_m)
