@@ -360,6 +360,7 @@ def _per_rate_source(name: str, value: Any, n: int) -> list[Any]:
 HEADING_BIAS_PARAMETERS = (
     "heading_source", "bias_sigma", "bias_tau", "noise", "yaw_acceleration_noise",
     "rate_sources", "rate_noise", "rate_bias_walk", "rate_bias_sigma",
+    "rate_turn_noise", "exact_rate_source", "exact_rate_noise", "min_probability",
 )
 
 
@@ -396,15 +397,28 @@ def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingB
         msg = f"heading_bias.rate_sources must name distinct sources, got {names}"
         raise FusionConfigError(msg)
     n = len(names)
-    defaults = {"rate_noise": 0.01, "rate_bias_walk": 1e-7, "rate_bias_sigma": 0.005}
-    noise, walk, sigma = (
+    defaults = {"rate_noise": 0.01, "rate_bias_walk": 1e-7, "rate_bias_sigma": 0.005,
+                "rate_turn_noise": 0.0}
+    noise, walk, sigma, turn = (
         _per_rate_source(f"heading_bias.{key}", given.get(key, [value] * n), n)
         for key, value in defaults.items())
     rates = tuple(
         RateSource(name, _float(f"heading_bias.rate_noise[{i}]", noise[i], positive=True),
                    _float(f"heading_bias.rate_bias_walk[{i}]", walk[i], nonneg=True),
-                   _float(f"heading_bias.rate_bias_sigma[{i}]", sigma[i], nonneg=True))
+                   _float(f"heading_bias.rate_bias_sigma[{i}]", sigma[i], nonneg=True),
+                   turn_noise=_float(f"heading_bias.rate_turn_noise[{i}]", turn[i],
+                                     nonneg=True))
         for i, name in enumerate(names))
+    exact = given.get("exact_rate_source")
+    if exact is not None and str(exact) not in names:
+        msg = (f"heading_bias.exact_rate_source must be one of rate_sources {names}, "
+               f"got {exact!r}")
+        raise FusionConfigError(msg)
+    min_probability = _float("heading_bias.min_probability",
+                             given.get("min_probability", 1e-6), positive=True)
+    if min_probability >= 0.5:
+        msg = f"heading_bias.min_probability must be below 0.5, got {min_probability}"
+        raise FusionConfigError(msg)
     return HeadingBiasConfig(
         heading_source=heading, rate_sources=rates,
         bias_sigma_rad=_float("heading_bias.bias_sigma", given.get("bias_sigma", 0.015),
@@ -413,6 +427,10 @@ def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingB
         noise_rad=_float("heading_bias.noise", given.get("noise", 0.006), positive=True),
         yaw_acceleration_noise=_float("heading_bias.yaw_acceleration_noise",
                                       given.get("yaw_acceleration_noise", 1.0), positive=True),
+        exact_rate_source=None if exact is None else str(exact),
+        exact_rate_noise_radps=_float("heading_bias.exact_rate_noise",
+                                      given.get("exact_rate_noise", 0.002), positive=True),
+        min_probability=min_probability,
     )
 
 

@@ -48,7 +48,7 @@ from mario_fusion.ekf import (
 from mario_fusion.errors import MeasurementError
 from mario_fusion.frontend import SensorFrontEnd, force_two_d, frontends_for
 from mario_fusion.geometry import rotation_from_quaternion, rpy_from_rotation
-from mario_fusion.heading_bias import HeadingBiasFilter
+from mario_fusion.heading_bias import HeadingBiasFilter, HeadingModelBank, heading_filter
 from mario_fusion.measurements import (
     AnyMeasurement,
     ImuMeasurement,
@@ -186,8 +186,8 @@ class FusionCore:
                            two_d_mode=config.two_d_mode)
         self.frontends: dict[str, SensorFrontEnd] = frontends_for(config)
         #: The heading filter with bias states (docs/fusion.md), when configured.
-        self.heading: HeadingBiasFilter | None = (
-            HeadingBiasFilter(config.heading_bias) if config.heading_bias is not None else None)
+        self.heading: HeadingBiasFilter | HeadingModelBank | None = (
+            heading_filter(config.heading_bias) if config.heading_bias is not None else None)
         self.stats = FusionStats()
         self._seq = itertools.count()
         self._observes = {s.name: _observed_members(s) for s in config.sensors if any(s.mask)}

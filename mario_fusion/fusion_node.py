@@ -96,7 +96,9 @@ class FusionNode(Node):
         if cfg.heading_bias is not None:
             hb = cfg.heading_bias
             log.info(f"heading_bias: {hb.heading_source}'s yaw through the heading filter with "
-                     f"bias states; yaw rates from {', '.join(r.sensor for r in hb.rate_sources)}")
+                     f"bias states; yaw rates from {', '.join(r.sensor for r in hb.rate_sources)}"
+                     + (f"; two hypotheses: {hb.exact_rate_source} biased or not"
+                        if hb.exact_rate_source else ""))
         self._reported: dict[str, int] = {}
         self._subs = []
         for sensor in cfg.sensors:

@@ -14,19 +14,39 @@ robot's yaw acceleration), b_a the AHRS's yaw error (first-order Gauss-Markov: t
 model of thesis eqs 4.1–4.2 applied to the heading, stationary σ and time constant τ from
 the sensor's specification), c the AHRS's error at its relative zero (a constant: the
 filter's odom frame starts at the first AHRS reading, so the relative yaw is ψ + b_a − c),
-and b_i the bias of the i-th yaw-rate source (wheel odometry, gyro), each a random walk.
+b_i the bias of the i-th yaw-rate source (wheel odometry, gyro), each a random walk,
+and ψ_i', the heading at that source's previous sample.
 
 Measurements: the AHRS yaw relative to its first sample, z = ψ + b_a − c + n; each rate
-source, z_i = ω + b_i + n_i, with the configured noise or the message's stated variance,
-whichever is larger. The filter runs in arrival order beside the EKF
-(:class:`mario_fusion.fusion.FusionCore` calls it) and the EKF fuses its heading in place of
-the raw AHRS yaw, with its variance. Pure numpy; no ROS import.
+source's sample, taken as the mean rate since that source's previous sample, so that
+z_i·Δt_i = ψ − ψ_i' + b_i·Δt_i + e_i, where ψ_i' is the heading at the previous sample (a
+clone of ψ kept in the state: stochastic cloning, Roumeliotis & Burdick 2002) and
+Var e_i = (n_i·Δt_i)² + k_i²·|z_i·Δt_i|: white rate noise n_i (the configured one or the
+message's stated variance, whichever is larger) and, where ``rate_turn_noise`` k_i is
+given, a heading error that grows with how far the source says the robot turned (wheels
+slip in turns, not on straights). A rate fused as a sample of ω instead lets ψ wander
+between samples by the yaw acceleration's process noise (q·Δt³/3 per step, 1.3e-4 rad²/s
+at q = 1 and 50 Hz), far more than good wheels' heading drifts, and the AHRS then steers ψ
+whatever the wheels say. The filter runs in arrival order beside the EKF
+(:class:`mario_fusion.fusion.FusionCore` calls it), and the EKF fuses its heading in place
+of the raw AHRS yaw, with its variance. Pure numpy; no ROS import.
+
+Two hypotheses about one rate source (``exact_rate_source``, a MARIO extension): a bias
+prior that suits the field robot's wheels (2–4 mrad/s) lets the filter follow the AHRS's
+wander on the ideal robot, whose wheels have none, and a prior that suits the ideal wheels
+cannot learn the field robot's bias. :class:`HeadingModelBank` runs both filters on the
+same data, the general one and one in which that source has no bias, and weights them by
+how well each predicted the AHRS yaw (a multiple-model adaptive estimator: Magill 1965;
+Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to Tracking and Navigation*,
+§11.6.4). Only the AHRS innovations count towards the weights: the wheels' rate noise is
+not white (their heading does not random-walk as the per-sample rate scatter would say),
+so a rate sample's likelihood would judge the noise model, not the bias.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,6 +71,11 @@ class RateSource:
     noise_radps: float
     bias_walk: float
     bias_sigma_radps: float
+    #: Whether a message's stated variance may raise ``noise_radps`` (False in the no-bias
+    #: hypothesis of :class:`HeadingModelBank`).
+    trust_stated: bool = True
+    #: k: a heading error of variance k²·|turn| per sample (rad^½; 0: none).
+    turn_noise: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -69,6 +94,21 @@ class HeadingBiasConfig:
     bias_tau_s: float = 120.0
     noise_rad: float = 0.006
     yaw_acceleration_noise: float = 1.0
+    #: The rate source of the second hypothesis (no bias), or None: one filter only.
+    exact_rate_source: str | None = None
+    #: That source's white noise per sample in the no-bias hypothesis (rad/s); its
+    #: messages' stated variance is not used there (the hypothesis is that it is exact).
+    exact_rate_noise_radps: float = 0.002
+    #: The floor of each hypothesis's probability, so that the bank can change its mind.
+    min_probability: float = 1e-6
+
+    def without_bias(self) -> HeadingBiasConfig:
+        """This config under the hypothesis that ``exact_rate_source`` has no bias."""
+        rates = tuple(
+            replace(r, noise_radps=self.exact_rate_noise_radps, bias_walk=0.0,
+                    bias_sigma_radps=0.0, trust_stated=False)
+            if r.sensor == self.exact_rate_source else r for r in self.rate_sources)
+        return replace(self, rate_sources=rates, exact_rate_source=None)
 
     @property
     def sensors(self) -> tuple[str, ...]:
@@ -82,8 +122,11 @@ class HeadingBiasFilter:
     def __init__(self, config: HeadingBiasConfig) -> None:
         self.config = config
         self._rate_index = {r.sensor: _FIRST_RATE + i for i, r in enumerate(config.rate_sources)}
+        n = len(config.rate_sources)
+        self._clone_index = {r.sensor: _FIRST_RATE + n + i
+                             for i, r in enumerate(config.rate_sources)}
         self._rate_source = {r.sensor: r for r in config.rate_sources}
-        self.size = _FIRST_RATE + len(config.rate_sources)
+        self.size = _FIRST_RATE + 2 * n
         self.reset()
 
     def reset(self) -> None:
@@ -103,6 +146,8 @@ class HeadingBiasFilter:
         self.covariance = P
         self.time_s = math.nan
         self.started = False
+        #: Each rate source's previous sample time (s); NaN: no clone yet.
+        self._clone_time = {r.sensor: math.nan for r in cfg.rate_sources}
 
     @property
     def heading_rad(self) -> float:
@@ -140,7 +185,9 @@ class HeadingBiasFilter:
         self.covariance = F @ self.covariance @ F.T + Q
         self.time_s = time_s
 
-    def _correct(self, H: NDArray[np.float64], z: float, r: float, angle: bool) -> None:
+    def _correct(self, H: NDArray[np.float64], z: float, r: float,
+                 angle: bool) -> tuple[float, float]:
+        """The Kalman update; returns the innovation and its variance."""
         P = self.covariance
         innovation = z - float(H @ self.state)
         if angle:
@@ -151,6 +198,7 @@ class HeadingBiasFilter:
         self.state = self.state + K * innovation
         IKH = np.eye(self.size) - np.outer(K, H)
         self.covariance = IKH @ P @ IKH.T + r * np.outer(K, K)
+        return innovation, s
 
     def add_rate(self, sensor: str, stamp_s: float, rate_radps: float,
                  stated_variance: float = 0.0) -> None:
@@ -163,11 +211,30 @@ class HeadingBiasFilter:
         if not (self.started and math.isfinite(rate_radps) and math.isfinite(stated_variance)):
             return
         self._predict(stamp_s)
-        H = np.zeros(self.size)
-        H[_OMEGA] = 1.0
-        H[self._rate_index[sensor]] = 1.0
-        noise = self._rate_source[sensor].noise_radps
-        self._correct(H, rate_radps, max(noise * noise, stated_variance), angle=False)
+        clone = self._clone_index[sensor]
+        dt = stamp_s - self._clone_time[sensor]
+        if dt > 0.0:  # the first sample (NaN) and a repeated stamp only start the clone
+            H = np.zeros(self.size)
+            H[_PSI] = 1.0
+            H[clone] = -1.0
+            H[self._rate_index[sensor]] = dt
+            source = self._rate_source[sensor]
+            variance = source.noise_radps ** 2
+            if source.trust_stated:
+                variance = max(variance, stated_variance)
+            turn = abs(rate_radps * dt)
+            self._correct(H, rate_radps * dt,
+                          variance * dt * dt + source.turn_noise ** 2 * turn, angle=True)
+        self._clone(clone)
+        self._clone_time[sensor] = stamp_s
+
+    def _clone(self, index: int) -> None:
+        """ψ' := ψ, with ψ's covariance row and column."""
+        self.state[index] = self.state[_PSI]
+        P = self.covariance
+        P[index, :] = P[_PSI, :]
+        P[:, index] = P[:, _PSI]
+        P[index, index] = P[_PSI, _PSI]
 
     def add_heading(self, stamp_s: float, relative_yaw_rad: float) -> tuple[float, float]:
         """An AHRS yaw relative to its first sample; the filtered (ψ, Var ψ) after it.
@@ -175,18 +242,101 @@ class HeadingBiasFilter:
         The first sample starts the filter: it is the relative zero and carries no
         information about ψ.
         """
+        self.update_heading(stamp_s, relative_yaw_rad)
+        return self.heading_rad, self.heading_variance
+
+    def update_heading(self, stamp_s: float, relative_yaw_rad: float) -> float:
+        """:meth:`add_heading`'s update; returns the log-likelihood of the sample given
+        everything before it (0 for the relative zero and for a non-finite sample)."""
         if not self.started:
             self.started = True
             self.time_s = stamp_s
-            return self.heading_rad, self.heading_variance
+            # Every rate source's increments count from here: ψ is exactly 0 now, and the
+            # yaw rate's wide prior must not reach ψ before a rate sample has bounded it.
+            for sensor, index in self._clone_index.items():
+                self._clone(index)
+                self._clone_time[sensor] = stamp_s
+            return 0.0
         self._predict(stamp_s)
+        log_likelihood = 0.0
         if math.isfinite(relative_yaw_rad):
             H = np.zeros(self.size)
             H[_PSI] = H[_BIAS_A] = 1.0
             H[_ZERO] = -1.0
-            self._correct(H, relative_yaw_rad, self.config.noise_rad ** 2, angle=True)
+            nu, s = self._correct(H, relative_yaw_rad, self.config.noise_rad ** 2, angle=True)
+            log_likelihood = -0.5 * (nu * nu / s + math.log(2.0 * math.pi * s))
         self.state[_PSI] = float(wrap_angles(np.array([self.state[_PSI]]))[0])
+        return log_likelihood
+
+
+class HeadingModelBank:
+    """Two :class:`HeadingBiasFilter` s, the general one and the one in which
+    ``exact_rate_source`` has no bias, weighted by their AHRS innovations (module docstring).
+
+    The same interface as one filter: the heading handed to the EKF is the probability-
+    weighted mean, its variance the weighted variances plus the spread between the two.
+    """
+
+    def __init__(self, config: HeadingBiasConfig) -> None:
+        if config.exact_rate_source is None:
+            msg = "HeadingModelBank needs heading_bias.exact_rate_source"
+            raise ValueError(msg)
+        self.config = config
+        self.filters = (HeadingBiasFilter(replace(config, exact_rate_source=None)),
+                        HeadingBiasFilter(config.without_bias()))
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything; both hypotheses equally likely again."""
+        for f in self.filters:
+            f.reset()
+        self.probabilities = np.full(len(self.filters), 1.0 / len(self.filters))
+
+    @property
+    def started(self) -> bool:
+        return self.filters[0].started
+
+    @property
+    def heading_rad(self) -> float:
+        """The weighted heading (rad), wrapped."""
+        psi0 = self.filters[0].heading_rad
+        offsets = wrap_angles(np.array([f.heading_rad - psi0 for f in self.filters]))
+        return float(wrap_angles(np.array([psi0 + self.probabilities @ offsets]))[0])
+
+    @property
+    def heading_variance(self) -> float:
+        """Σ wᵢ (Pᵢ + (ψᵢ − ψ̄)²) (rad²), floored for the EKF."""
+        mean = self.heading_rad
+        spread = wrap_angles(np.array([f.heading_rad - mean for f in self.filters]))
+        var = np.array([f.heading_variance for f in self.filters]) + spread ** 2
+        return max(float(self.probabilities @ var), _MIN_HEADING_VARIANCE)
+
+    def rate_bias(self, sensor: str) -> float:
+        """The weighted estimate of a rate source's bias (rad/s)."""
+        return float(self.probabilities @ [f.rate_bias(sensor) for f in self.filters])
+
+    def add_rate(self, sensor: str, stamp_s: float, rate_radps: float,
+                 stated_variance: float = 0.0) -> None:
+        """A yaw-rate sample, to both hypotheses."""
+        for f in self.filters:
+            f.add_rate(sensor, stamp_s, rate_radps, stated_variance)
+
+    def add_heading(self, stamp_s: float, relative_yaw_rad: float) -> tuple[float, float]:
+        """An AHRS sample to both; the weights follow its likelihood under each."""
+        logs = np.array([f.update_heading(stamp_s, relative_yaw_rad) for f in self.filters])
+        w = self.probabilities * np.exp(logs - logs.max())
+        w /= w.sum()
+        w = np.maximum(w, self.config.min_probability)
+        self.probabilities = w / w.sum()
         return self.heading_rad, self.heading_variance
 
 
-__all__ = ["HeadingBiasConfig", "HeadingBiasFilter", "RateSource"]
+def heading_filter(config: HeadingBiasConfig) -> HeadingBiasFilter | HeadingModelBank:
+    """The heading filter ``config`` asks for: a bank when it names an exact rate source."""
+    if config.exact_rate_source is None:
+        return HeadingBiasFilter(config)
+    return HeadingModelBank(config)
+
+
+__all__ = ["HeadingBiasConfig", "HeadingBiasFilter", "HeadingModelBank", "RateSource",
+           "heading_filter"]

@@ -1,4 +1,6 @@
-# Thesis Table 8.1, case (C) WO + IMU: wheel odometry x, y and IMU yaw, 2-D.
+# Thesis Table 8.1, case (C) WO + IMU: wheel odometry x, y and IMU yaw, 2-D, the AHRS yaw
+# through the heading filter with two hypotheses about the wheels (heading_bias, below).
+# wo_imu_rl.yaml is the same without it (robot_localization's parameters only).
 # mario_fusion ekf_filter_node parameters (robot_localization names; see docs/fusion.md).
 /**:
   ros__parameters:
@@ -39,3 +41,32 @@
     # spawn heading, as WO's does; the AHRS's absolute heading error (0.015 rad, wandering
     # over minutes) would otherwise be a constant heading offset of the whole track.
     imu0_relative: true
+    # The heading filter (heading_bias, a MARIO extension; docs/fusion.md, *Two hypotheses
+    # about the wheels*): the AHRS yaw (imu0, fused relative) gets a Gauss-Markov error
+    # state; the wheels' and the gyro's yaw rates each a bias state. The numbers are the sensors' specifications
+    # (mario_sim/sensor_models.py ImuNoise: AHRS wander 0.015 rad, tau 120 s, white 6 mrad;
+    # gyro 4 mrad/s white, bias 2 mrad/s over 300 s, walk 2 sigma^2 / tau) and the wheels'
+    # measured rate noise (1.2e-4 (rad/s)^2) and field yaw-rate bias (2-4 mrad/s). rate_noise
+    # is a floor: a message that states a larger variance is taken at its word (the base
+    # states 0.05 rad/s for the wheels' yaw rate, and that governs).
+    heading_bias:
+      heading_source: imu0
+      bias_sigma: 0.015
+      bias_tau: 120.0
+      noise: 0.006
+      yaw_acceleration_noise: 1.0
+      rate_sources: [odom0, imu0]
+      rate_noise: [0.011, 0.004]
+      rate_bias_walk: [1.0e-7, 2.7e-8]
+      rate_bias_sigma: [0.003, 0.002]
+      # The wheels' heading error grows with the turn: variance k^2 |turn| per sample, k from
+      # the ideal twin's wheels, 5-15 mrad off after each U-turn of the orchard loops
+      # (RMS 11 mrad per pi rad: k = 0.011 / sqrt(pi) = 0.006 rad^0.5). Not applied to the gyro.
+      rate_turn_noise: [0.006, 0.0]
+      # The second hypothesis: odom0 without bias, at the ideal wheels' white rate noise
+      # (2 mrad/s: their heading drift over the 165 m loop, docs/fusion.md), its stated
+      # variance not used. Each hypothesis keeps at least 1e-6 of probability: a higher
+      # floor lets the AHRS's white noise bring a rejected hypothesis back for seconds.
+      exact_rate_source: odom0
+      exact_rate_noise: 0.002
+      min_probability: 1.0e-6

@@ -71,6 +71,8 @@ def _drive(rng: np.random.Generator, seconds: float = 90.0):
                 "imu0", t + 0.001, "imu_link",
                 orientation_xyzw=quaternion_from_rpy(0, 0, yaw + rng.normal(0, 0.005)),
                 orientation_covariance=np.eye(3) * 1e-4,
+                # the gyro, as a real IMU publishes it (the heading filter takes its rate)
+                angular_velocity_radps=np.array([0.0, 0.0, w + rng.normal(0, 0.004)]),
                 linear_acceleration_mps2=np.array([0.0, 0.0, 9.80665])))
         if k % 10 == 0 and not (_OUTAGE_S[0] <= t < _OUTAGE_S[1]):
             e, n = x + rng.normal(0, _RTK_STD_M), y + rng.normal(0, _RTK_STD_M)
@@ -122,10 +124,11 @@ def test_gps_gate_outage_and_smooth_return() -> None:
     assert core.stats.rejected.get("odom1_pose", 0) == 1
     near_jump = (times > _JUMP_AT_S) & (times < _JUMP_AT_S + 1.0)
     assert err[near_jump].max() < 0.1  # the datum itself carries one fix's noise
-    # Dead reckoning in the outage drifts (2 % of 20 m ~ 0.4 m) ...
+    # Dead reckoning in the outage drifts (up to 2 % of 20 m ~ 0.4 m; less where the path
+    # turns back on itself, and with the heading filter's gyro-and-AHRS heading ~0.2 m) ...
     end_outage = (times > _OUTAGE_S[1] - 0.5) & (times < _OUTAGE_S[1])
     drift = float(err[end_outage].max())
-    assert 0.2 < drift < 0.6
+    assert 0.15 < drift < 0.6
     # ... the real RTK return is accepted and pulls the estimate back within seconds, ...
     back = (times > _OUTAGE_S[1] + 5.0) & (times < _OUTAGE_S[1] + 10.0)
     assert err[back].max() < 0.15  # from 0.2-0.6 m at the end of the outage

@@ -16,7 +16,12 @@ import pytest
 from mario_fusion.config import parse_heading_bias, parse_params
 from mario_fusion.errors import FusionConfigError
 from mario_fusion.fusion import FusionCore
-from mario_fusion.heading_bias import HeadingBiasConfig, HeadingBiasFilter
+from mario_fusion.heading_bias import (
+    HeadingBiasConfig,
+    HeadingBiasFilter,
+    HeadingModelBank,
+    heading_filter,
+)
 from mario_fusion.measurements import ImuMeasurement, OdometryMeasurement
 from mario_fusion.offline import run_filter
 from mario_sim.sensor_models import GaussMarkov, ImuNoise
@@ -50,8 +55,15 @@ def _drive(duration_s: float, wheel_bias_radps: float, seed: int
         ahrs[k] = psi[k] + b[0] + rng.normal(0.0, AHRS.yaw_noise_rad)
         b = wander.step(b, dt, rng)
     ahrs -= ahrs[0]  # relative to the first sample, as the filter takes it
-    wheels = omega + wheel_bias_radps + rng.normal(0.0, 0.001, t.size)
+    # Each wheel sample is the mean rate since the previous one, as differenced odometry is.
+    mean_rate = np.concatenate([[omega[0]], omega[:-1]])
+    wheels = mean_rate + wheel_bias_radps + rng.normal(0.0, 0.001, t.size)
     return t, psi, wheels, ahrs
+
+
+def _integrated(wheels: np.ndarray) -> np.ndarray:
+    """The heading the wheels alone give (their samples are means since the previous one)."""
+    return np.concatenate([[0.0], np.cumsum(wheels[1:]) / RATE_HZ])
 
 
 def _config() -> HeadingBiasConfig:
@@ -79,14 +91,16 @@ def test_a_wheel_bias_is_learned_and_taken_out(seed: int) -> None:
     t, psi, wheels, ahrs = _drive(300.0, bias, seed)
     out, hb = _run(t, wheels, ahrs)
     late = t > 100.0
-    wheel_heading = np.concatenate([[0.0], np.cumsum(wheels[:-1]) / RATE_HZ])
+    wheel_heading = _integrated(wheels)
     err_filter = _rms((out - psi)[late])
     err_wheels = _rms((wheel_heading - psi)[late])  # 0.3 … 0.9 rad
     err_ahrs = _rms((ahrs - psi)[late])
     assert err_wheels > 0.3
     assert err_filter < err_ahrs            # better than the AHRS it is anchored to
     assert err_filter < 2.5 * AHRS.yaw_error_rad
-    assert hb.rate_bias("odom0") == pytest.approx(bias, abs=1e-3)
+    # Within 2σ of the filter's own uncertainty (0.8 mrad/s after 300 s of a 15 mrad wander)
+    sigma = math.sqrt(hb.covariance[4, 4])
+    assert hb.rate_bias("odom0") == pytest.approx(bias, abs=min(2.0 * sigma, 1.5e-3))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -166,7 +180,7 @@ def test_the_fusion_core_fuses_the_filtered_heading() -> None:
     times, states, _ = run_filter(config, records)
     fused = np.interp(t, times, np.unwrap(states[:, 5]))
     alone, _ = _run(t, wheels, ahrs)
-    wheel_heading = np.concatenate([[0.0], np.cumsum(wheels[:-1]) / RATE_HZ])
+    wheel_heading = _integrated(wheels)
     assert _rms(fused - alone) < 2e-3           # the EKF's yaw is the heading filter's
     assert _rms(fused - psi) < 0.1 * _rms(wheel_heading - psi)
 
@@ -211,3 +225,114 @@ def test_the_gyro_rate_is_turned_through_its_mount() -> None:
     # Read with the wrong sign, the gyro would disagree with the AHRS by 0.4 rad/s and the
     # filter would call it a bias.
     assert abs(core.heading.rate_bias("imu0")) < 0.01
+
+
+# ---- two hypotheses about the wheels (HeadingModelBank) ---------------------------------
+
+def _bank_config() -> HeadingBiasConfig:
+    config = parse_heading_bias({
+        "heading_bias.heading_source": "imu0", "heading_bias.rate_sources": ["odom0"],
+        "heading_bias.rate_noise": [0.001], "heading_bias.rate_bias_walk": [1e-7],
+        "heading_bias.rate_bias_sigma": [0.003], "heading_bias.exact_rate_source": "odom0",
+        "heading_bias.exact_rate_noise": 0.001}, ["odom0", "imu0"])
+    assert config is not None and config.exact_rate_source == "odom0"
+    return config
+
+
+def _run_bank(t: np.ndarray, wheels: np.ndarray, ahrs: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, HeadingModelBank]:
+    """(heading, P(no wheel bias) per sample, the bank)."""
+    bank = heading_filter(_bank_config())
+    assert isinstance(bank, HeadingModelBank)
+    out = np.empty_like(t)
+    p_exact = np.empty_like(t)
+    for k in range(t.size):
+        bank.add_rate("odom0", t[k], wheels[k])
+        out[k] = bank.add_heading(t[k], ahrs[k])[0]
+        p_exact[k] = bank.probabilities[1]
+    return out, p_exact, bank
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_bank_keeps_unbiased_wheels_where_one_filter_follows_the_ahrs(seed: int) -> None:
+    """Ideal wheels (1 mrad/s white: 2.4 mrad of heading after 300 s): the general filter
+    lets a wheel bias absorb the AHRS's 15 mrad wander; the bank learns there is none."""
+    t, psi, wheels, ahrs = _drive(300.0, 0.0, seed)
+    out, p_exact, _ = _run_bank(t, wheels, ahrs)
+    general, _ = _run(t, wheels, ahrs)
+    wheel_heading = _integrated(wheels)
+    assert p_exact[-1] > 0.9
+    err_bank = _rms(out - psi)
+    assert err_bank < 0.3 * AHRS.yaw_error_rad
+    assert err_bank < 2.0 * _rms(wheel_heading - psi) + 1e-3
+    assert err_bank <= _rms(general - psi)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_bank_drops_the_no_bias_hypothesis_when_the_wheels_drift(seed: int) -> None:
+    """3 mrad/s of wheel bias: 0.18 rad against the AHRS in a minute, twelve times its
+    wander; the no-bias hypothesis is then at its floor and the bank is the general filter."""
+    t, psi, wheels, ahrs = _drive(300.0, 0.003, seed)
+    out, p_exact, bank = _run_bank(t, wheels, ahrs)
+    general, _ = _run(t, wheels, ahrs)
+    assert p_exact[t > 60.0].max() < 0.01
+    late = t > 100.0
+    assert _rms((out - psi)[late]) < 1.1 * _rms((general - psi)[late]) + 1e-3
+    assert bank.rate_bias("odom0") == pytest.approx(0.003, abs=1.5e-3)
+
+
+def test_the_bank_has_the_one_filter_interface_and_a_floor() -> None:
+    bank = heading_filter(_bank_config())
+    assert isinstance(bank, HeadingModelBank)
+    psi, var = bank.add_heading(0.0, 0.3)
+    assert psi == 0.0 and var < 1e-6            # the relative zero, as for one filter
+    for k in range(1, 200):                      # wheels say 0.5 rad/s, the AHRS nothing
+        bank.add_rate("odom0", k / RATE_HZ, 0.5)
+        bank.add_heading(k / RATE_HZ, 0.0)
+    assert bank.probabilities.min() >= 1e-6 * 0.99
+    assert bank.probabilities.sum() == pytest.approx(1.0)
+    bank.reset()
+    assert bank.probabilities.tolist() == [0.5, 0.5] and not bank.started
+
+
+@pytest.mark.parametrize(("extra", "words"), [
+    ({"exact_rate_source": "imu0"}, "must be one of rate_sources"),
+    ({"exact_rate_source": "odom0", "min_probability": 0.5}, "must be below 0.5"),
+    ({"exact_rate_source": "odom0", "exact_rate_noise": 0.0}, "must be > 0"),
+])
+def test_bad_bank_parameters_are_refused(extra: dict[str, object], words: str) -> None:
+    block = {"heading_source": "imu0", "rate_sources": ["odom0"], **extra}
+    with pytest.raises(FusionConfigError, match=words):
+        parse_params(_params(heading_bias=block))
+
+
+def test_turn_noise_lets_the_ahrs_correct_a_turn_the_wheels_got_wrong() -> None:
+    """Wheels without bias that turn 2 % short (30 mrad per 1.5 rad turn, as slipping
+    wheels do in a U-turn) against an AHRS whose error is 6 mrad of white noise: with a
+    heading error that grows with the turn the AHRS takes the turns' error back; without
+    it the filter keeps a third or more of the wheels' 60 mrad."""
+    rng = np.random.default_rng(4)
+    t = np.arange(0.0, 60.0, 1.0 / RATE_HZ)
+    omega = _yaw_rate(t)
+    psi = np.concatenate([[0.0], np.cumsum(omega[:-1]) / RATE_HZ])
+    wheels = 0.98 * np.concatenate([[omega[0]], omega[:-1]])
+    ahrs = psi + rng.normal(0.0, AHRS.yaw_noise_rad, t.size)
+    ahrs -= ahrs[0]
+    errors = {}
+    for k in (0.0, 0.006):
+        block = {"heading_bias.heading_source": "imu0", "heading_bias.rate_sources": ["odom0"],
+                 "heading_bias.rate_noise": [0.002], "heading_bias.rate_bias_sigma": [0.0],
+                 "heading_bias.rate_bias_walk": [0.0], "heading_bias.rate_turn_noise": [k],
+                 "heading_bias.bias_sigma": 0.001}
+        config = parse_heading_bias(block, ["odom0", "imu0"])
+        assert config is not None
+        hb = HeadingBiasFilter(config)
+        out = np.empty_like(t)
+        for i in range(t.size):
+            hb.add_rate("odom0", t[i], wheels[i])
+            out[i] = hb.add_heading(t[i], ahrs[i])[0]
+        errors[k] = abs(out[-1] - psi[-1])
+    wheel_error = abs(_integrated(wheels)[-1] - psi[-1])   # two turns: 60 mrad
+    assert wheel_error > 0.05
+    assert errors[0.0] > 0.3 * wheel_error
+    assert errors[0.006] < 0.3 * errors[0.0]

@@ -46,6 +46,8 @@ def _drive(seconds: float, rng: np.random.Generator):
                 "imu0", t + 0.001, "imu_link",
                 orientation_xyzw=quaternion_from_rpy(0, 0, yaw + rng.normal(0, 0.01)),
                 orientation_covariance=np.eye(3) * 1e-4,
+                # the gyro, as a real IMU publishes it (the heading filter takes its rate)
+                angular_velocity_radps=np.array([0.0, 0.0, w + rng.normal(0, 0.004)]),
                 linear_acceleration_mps2=np.array([0.0, 0.0, 9.80665])))
     return np.array(truth), wo, imu
 
