@@ -202,11 +202,12 @@ class HeadingBiasFilter:
 
     def add_rate(self, sensor: str, stamp_s: float, rate_radps: float,
                  stated_variance: float = 0.0) -> None:
-        """A yaw-rate sample of a configured rate source (ignored before the heading zero).
+        """A yaw-rate sample of a configured rate source (ignored before the heading zero),
+        fused as the heading increment since the source's previous sample.
 
         Its variance is the source's ``rate_noise``², or ``stated_variance`` (the message's
         own, (rad/s)²) where that is larger: a VO frame that failed says so in its twist
-        covariance, and is then barely used.
+        covariance, and is then barely used. ``turn_noise`` adds k²·|turn|.
         """
         if not (self.started and math.isfinite(rate_radps) and math.isfinite(stated_variance)):
             return

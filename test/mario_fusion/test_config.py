@@ -106,6 +106,8 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
 @pytest.mark.parametrize(("name", "sources"), [
     ("wo_imu.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
                      "imu0": ("/imu/data", ["yaw"])}),
+    ("wo_imu_rl.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+                        "imu0": ("/imu/data", ["yaw"])}),
     ("wo_imu_gps.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
                          "imu0": ("/imu/data", ["yaw"]), "odom1": ("/odometry/gps", ["x", "y"])}),
     ("svo_wo_imu_gps.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
@@ -134,3 +136,20 @@ def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
         assert cfg.sensor("imu0").relative
     if "imu0" in sources:  # the twin's IMU mount (DESIGN.md §1)
         assert cfg.static_transforms["imu_link"].translation_m == (-0.16, -0.05, 0.51)
+
+
+@pytest.mark.parametrize(("name", "exact"), [
+    ("wo_imu.yaml", "odom0"), ("wo_imu_gps.yaml", "odom0"), ("wo_imu_rl.yaml", None),
+    ("wo_imu_heading_bias.yaml", None), ("svo_wo_imu_heading_models.yaml", "odom1"),
+    ("svo_wo_imu.yaml", None),
+])
+def test_which_files_weigh_two_hypotheses_about_the_wheels(name: str, exact: str | None) -> None:
+    """The shipped WO + IMU files run the heading filter's bank on the wheels (docs/fusion.md,
+    *Two hypotheses about the wheels*); the robot_localization-only file and the camera
+    default do not."""
+    cfg = parse_params(load_params_file(CONFIG_DIR / name))
+    hb = cfg.heading_bias
+    assert (hb.exact_rate_source if hb is not None else None) == exact
+    if exact is not None:
+        wheels = next(r for r in hb.rate_sources if r.sensor == exact)
+        assert cfg.sensor(exact).topic == "/wheel/odom" and wheels.turn_noise > 0.0

@@ -1,0 +1,67 @@
+# Thesis Table 8.1, case (D) SVO + WO + IMU (svo_wo_imu.yaml) with wo_imu.yaml's heading filter
+# (heading_bias, a MARIO extension; docs/fusion.md, *Two hypotheses about the wheels*): the
+# heading from the AHRS and the yaw rates of VO, the wheels and the gyro, each with its error
+# state, and two hypotheses about the wheels, biased or not. Opt-in:
+# `mario drive --camera vga --fusion svo_wo_imu_heading_models`.
+# mario_fusion ekf_filter_node parameters (robot_localization names; see docs/fusion.md).
+/**:
+  ros__parameters:
+    use_sim_time: true
+    frequency: 30.0
+    sensor_timeout: 0.1
+    map_frame: map
+    odom_frame: odom
+    base_link_frame: base_link
+    world_frame: odom
+    publish_tf: false           # tf2 is not available here; the estimate is on the topic
+    print_diagnostics: true
+    smooth_lagged_data: true    # VO stamps lag (image stamp + processing): re-filter them
+    history_length: 1.0
+    # The IMU mount in the twin / on the robot: imu_link at (-0.16, -0.05, 0.51) from base_link,
+    # axes aligned (x y z roll pitch yaw; tf2 is not available, so the transform is a parameter).
+    static_transforms:
+      imu_link: [-0.16, -0.05, 0.51, 0.0, 0.0, 0.0]
+    two_d_mode: false
+    # VO and WO both as motion (differenced poses: T_prev⁻¹ T_k, a body velocity), the heading
+    # from the IMU. Fused as an absolute position, VO wins outright (its pose covariance is
+    # mm) and the filter is VO and nothing else; and beside GPS two absolute sources that
+    # drift differently pull the estimate between them (robot_localization warns too).
+    # Every camera drive since the drive first fused VO ran these settings (they leaked in
+    # from wo_imu.yaml until 22 Dec; docs/fusion.md, *Which settings the camera drives ran*).
+    odom0: /vo/odom
+    odom0_differential: true
+    odom0_config: [true, true, true,  false, false, false,
+                  false, false, false,  false, false, false,  false, false, false]
+    odom0_queue_size: 10
+    odom1: /wheel/odom
+    odom1_differential: true
+    odom1_config: [true, true, false,  false, false, false,
+                  false, false, false,  false, false, false,  false, false, false]
+    odom1_queue_size: 10
+    imu0: /imu/data
+    imu0_config: [false, false, false,  true, true, true,
+                  false, false, false,  false, false, false,  false, false, false]
+    imu0_queue_size: 10
+    imu0_remove_gravitational_acceleration: true
+    imu0_relative: true         # the first AHRS yaw is the zero, as in wo_imu.yaml
+    # The AHRS yaw (imu0, fused relative) gets a Gauss-Markov error state; VO's, the wheels'
+    # and the gyro's yaw rates each a bias state. AHRS and gyro: their specifications
+    # (mario_sim/sensor_models.py ImuNoise: AHRS wander 0.015 rad, tau 120 s, white 6 mrad;
+    # gyro 4 mrad/s white, bias 2 mrad/s over 300 s, walk 2 sigma^2 / tau). VO: its rate at
+    # the variance each frame states (about 4 mrad/s; rate_noise is only a floor, and a failed
+    # frame states 1 (rad/s)^2); VO has no rate bias of its own, so a small one (0.5 mrad/s).
+    # The wheels and the second hypothesis: as in wo_imu.yaml.
+    heading_bias:
+      heading_source: imu0
+      bias_sigma: 0.015
+      bias_tau: 120.0
+      noise: 0.006
+      yaw_acceleration_noise: 1.0
+      rate_sources: [odom0, odom1, imu0]
+      rate_noise: [0.001, 0.011, 0.004]
+      rate_bias_walk: [1.0e-8, 1.0e-7, 2.7e-8]
+      rate_bias_sigma: [0.0005, 0.003, 0.002]
+      rate_turn_noise: [0.0, 0.006, 0.0]
+      exact_rate_source: odom1
+      exact_rate_noise: 0.002
+      min_probability: 1.0e-6
