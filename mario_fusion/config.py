@@ -415,7 +415,7 @@ def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingB
                f"got {exact!r}")
         raise FusionConfigError(msg)
     min_probability = _float("heading_bias.min_probability",
-                             given.get("min_probability", 1e-6), positive=True)
+                             given.get("min_probability", 1e-30), positive=True)
     if min_probability >= 0.5:
         msg = f"heading_bias.min_probability must be below 0.5, got {min_probability}"
         raise FusionConfigError(msg)

@@ -100,7 +100,7 @@ class HeadingBiasConfig:
     #: messages' stated variance is not used there (the hypothesis is that it is exact).
     exact_rate_noise_radps: float = 0.002
     #: The floor of each hypothesis's probability, so that the bank can change its mind.
-    min_probability: float = 1e-6
+    min_probability: float = 1e-30
 
     def without_bias(self) -> HeadingBiasConfig:
         """This config under the hypothesis that ``exact_rate_source`` has no bias."""

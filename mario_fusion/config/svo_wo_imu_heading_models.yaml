@@ -64,4 +64,4 @@
       rate_turn_noise: [0.0, 0.006, 0.0]
       exact_rate_source: odom1
       exact_rate_noise: 0.002
-      min_probability: 1.0e-6
+      min_probability: 1.0e-30

@@ -65,8 +65,9 @@
       rate_turn_noise: [0.006, 0.0]
       # The second hypothesis: odom0 without bias, at the ideal wheels' white rate noise
       # (2 mrad/s: their heading drift over the 165 m loop, docs/fusion.md), its stated
-      # variance not used. Each hypothesis keeps at least 1e-6 of probability: a higher
-      # floor lets the AHRS's white noise bring a rejected hypothesis back for seconds.
+      # variance not used. Each hypothesis keeps at least 1e-30 of probability (69 nats of
+      # evidence): at 1e-6 the AHRS's bursts near the field's steel posts brought the rejected
+      # no-bias hypothesis back for seconds at a time (docs/fusion.md).
       exact_rate_source: odom0
       exact_rate_noise: 0.002
-      min_probability: 1.0e-6
+      min_probability: 1.0e-30

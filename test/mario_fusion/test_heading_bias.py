@@ -289,7 +289,7 @@ def test_the_bank_has_the_one_filter_interface_and_a_floor() -> None:
     for k in range(1, 200):                      # wheels say 0.5 rad/s, the AHRS nothing
         bank.add_rate("odom0", k / RATE_HZ, 0.5)
         bank.add_heading(k / RATE_HZ, 0.0)
-    assert bank.probabilities.min() >= 1e-6 * 0.99
+    assert bank.probabilities.min() >= 1e-30 * 0.99
     assert bank.probabilities.sum() == pytest.approx(1.0)
     bank.reset()
     assert bank.probabilities.tolist() == [0.5, 0.5] and not bank.started
