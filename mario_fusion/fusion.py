@@ -58,6 +58,9 @@ from mario_fusion.measurements import (
 )
 
 _TIME_EPS_S = 1e-9
+#: Rate samples the heading filter holds for the next heading sample, at most (beyond:
+#: the oldest goes in at once, so a silent AHRS cannot grow the buffer).
+_MAX_PENDING_RATES = 500
 #: s of silence after which a source without ``<src>_timeout`` counts as silent.
 _DEFAULT_SILENCE_S = 1.0
 #: Planar rates coast this many timeouts on a silent source before they are held.
@@ -211,6 +214,9 @@ class FusionCore:
             fe.reset()
         if self.heading is not None:
             self.heading.reset()
+        #: Rate samples not yet given to the heading filter: (stamp, sensor, (rate, var)).
+        self._rates_pending: list[tuple[float, str, tuple[float, float]]] = []
+        self._heading_stamp_s = -math.inf
 
     def reset(self) -> None:
         """Forget everything (time jumped backwards): state, queue, history, relative zeros."""
@@ -283,8 +289,11 @@ class FusionCore:
     def _heading_filter(self, record: AnyMeasurement, parts: list[Measurement]) -> None:
         """Feed the heading filter; put its heading in place of the AHRS's relative yaw.
 
-        Runs on records the front end accepted, in arrival order (the EKF's re-filtering
-        of lagged data does not rewind it; docs/fusion.md).
+        Runs on records the front end accepted (the EKF's re-filtering of lagged data does
+        not rewind it; docs/fusion.md). A rate sample stamped at or after the last heading
+        sample waits for the next one, and goes in before it in stamp order: so which of
+        two records of the same tick arrived first (the wheels' or the IMU's) does not
+        change the heading handed to the EKF, and same-seed drives agree.
         """
         hb = self.heading
         assert hb is not None
@@ -292,16 +301,30 @@ class FusionCore:
         if name in hb.config.sensors[1:]:
             rate = _yaw_rate(record, self.frontends[name])
             if rate is not None:
-                hb.add_rate(name, float(record.stamp_s), *rate)
+                stamp = float(record.stamp_s)
+                if stamp < self._heading_stamp_s:
+                    hb.add_rate(name, stamp, *rate)  # late: at once
+                else:
+                    heapq.heappush(self._rates_pending, (stamp, name, rate))
+                    if len(self._rates_pending) > _MAX_PENDING_RATES:  # no heading coming
+                        hb.add_rate(*self._pop_pending_rate())
         if name != hb.config.heading_source:
             return
         for m in parts:
             if m.mask[YAW]:
+                while self._rates_pending and self._rates_pending[0][0] < m.time_s:
+                    hb.add_rate(*self._pop_pending_rate())
+                self._heading_stamp_s = m.time_s
                 psi, var = hb.add_heading(m.time_s, float(m.z[YAW]))
                 m.z[YAW] = psi
                 m.covariance[YAW, :] = 0.0
                 m.covariance[:, YAW] = 0.0
                 m.covariance[YAW, YAW] = var
+
+    def _pop_pending_rate(self) -> tuple[str, float, float, float]:
+        """The oldest waiting rate sample as add_rate's (sensor, stamp, rate, variance)."""
+        stamp, sensor, (rate, variance) = heapq.heappop(self._rates_pending)
+        return sensor, stamp, rate, variance
 
     def _invalid(self, reason: str, message: str) -> None:
         self.stats.invalid[reason] = self.stats.invalid.get(reason, 0) + 1
