@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from enum import StrEnum
 from pathlib import Path
 from typing import Any
@@ -414,22 +414,24 @@ def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingB
         msg = (f"heading_bias.exact_rate_source must be one of rate_sources {names}, "
                f"got {exact!r}")
         raise FusionConfigError(msg)
-    min_probability = _float("heading_bias.min_probability",
-                             given.get("min_probability", 1e-30), positive=True)
+    default = {f.name: f.default for f in fields(HeadingBiasConfig) if f.default is not MISSING}
+
+    def scalar(key: str, attr: str) -> float:
+        """heading_bias.KEY, else HeadingBiasConfig's default for ATTR."""
+        return _float(f"heading_bias.{key}", given.get(key, default[attr]), positive=True)
+
+    min_probability = scalar("min_probability", "min_probability")
     if min_probability >= 0.5:
         msg = f"heading_bias.min_probability must be below 0.5, got {min_probability}"
         raise FusionConfigError(msg)
     return HeadingBiasConfig(
         heading_source=heading, rate_sources=rates,
-        bias_sigma_rad=_float("heading_bias.bias_sigma", given.get("bias_sigma", 0.015),
-                              positive=True),
-        bias_tau_s=_float("heading_bias.bias_tau", given.get("bias_tau", 120.0), positive=True),
-        noise_rad=_float("heading_bias.noise", given.get("noise", 0.006), positive=True),
-        yaw_acceleration_noise=_float("heading_bias.yaw_acceleration_noise",
-                                      given.get("yaw_acceleration_noise", 1.0), positive=True),
+        bias_sigma_rad=scalar("bias_sigma", "bias_sigma_rad"),
+        bias_tau_s=scalar("bias_tau", "bias_tau_s"),
+        noise_rad=scalar("noise", "noise_rad"),
+        yaw_acceleration_noise=scalar("yaw_acceleration_noise", "yaw_acceleration_noise"),
         exact_rate_source=None if exact is None else str(exact),
-        exact_rate_noise_radps=_float("heading_bias.exact_rate_noise",
-                                      given.get("exact_rate_noise", 0.002), positive=True),
+        exact_rate_noise_radps=scalar("exact_rate_noise", "exact_rate_noise_radps"),
         min_probability=min_probability,
     )
 

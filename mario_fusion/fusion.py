@@ -205,7 +205,7 @@ class FusionCore:
         self.ekf.reset()
         if self.config.initial_state is not None:
             self.ekf.state = np.array(self.config.initial_state)
-        self._queue: list[tuple[float, int, Measurement]] = []
+        self._queue: list[tuple[float, str, int, Measurement]] = []
         self._states: deque[_Saved] = deque()
         self._history: deque[Measurement] = deque()
         self._last_stamp: dict[str, float] = {}
@@ -283,7 +283,7 @@ class FusionCore:
             self.stats.silent = sorted(self._silent)
             self.events.append(("back", record.sensor, 0.0))
         for m in measurements:
-            heapq.heappush(self._queue, (m.time_s, next(self._seq), m))
+            self._push(m)
         return True
 
     def _heading_filter(self, record: AnyMeasurement, parts: list[Measurement]) -> None:
@@ -404,7 +404,7 @@ class FusionCore:
                     and first_time < self.ekf.last_time_s:
                 self._revert(first_time)  # without smoothing: fused late, counted below
             while self._queue and self._queue[0][0] <= now_s:
-                _, _, m = heapq.heappop(self._queue)
+                *_, m = heapq.heappop(self._queue)
                 if self.ekf.initialized and m.time_s < self.ekf.last_time_s:
                     if cfg.smooth_lagged_data:
                         self.stats.too_old += 1
@@ -473,5 +473,11 @@ class FusionCore:
         self.ekf.set_state(saved.state, saved.covariance, saved.time_s)
         self.stats.refiltered += 1
         while self._history and self._history[-1].time_s > saved.time_s:
-            m = self._history.pop()
-            heapq.heappush(self._queue, (m.time_s, next(self._seq), m))
+            self._push(self._history.pop())
+
+    def _push(self, m: Measurement) -> None:
+        """Queue ``m`` by (stamp, source name, arrival). Measurements of one stamp are fused
+        in the order of their names, not in arrival order: the EKF's updates do not commute
+        to the bit, and which of the wheels' and the IMU's records of a lockstep tick
+        arrives first is the scheduler's choice."""
+        heapq.heappush(self._queue, (m.time_s, m.source, next(self._seq), m))

@@ -3,15 +3,17 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from mario_fusion.config import parse_params
+import mario_fusion
+from mario_fusion.config import load_params_file, parse_params
 from mario_fusion.fusion import FusionCore
-from mario_fusion.measurements import OdometryMeasurement, PoseMeasurement
+from mario_fusion.measurements import ImuMeasurement, OdometryMeasurement, PoseMeasurement
 
 _TWIST = [False] * 6 + [True, True, False, False, False, True] + [False] * 3
 _POSE_XY = [True, True] + [False] * 13
@@ -188,3 +190,43 @@ def test_any_lag_within_history_gives_the_in_order_estimate(lags: list[int]) -> 
     assert core.stats.too_old == 0 and core.stats.resets == 0
     assert (core.stats.refiltered > 0) == any(lags)
     np.testing.assert_allclose(core.output().state, reference.output().state, atol=1e-9)
+
+
+def _tick_records(t: float, heading: float, rate: float) -> tuple:
+    """The wheels' and the IMU's records of one lockstep tick (same stamp)."""
+    q = np.array([0.0, 0.0, math.sin(heading / 2), math.cos(heading / 2)])
+    wheels = OdometryMeasurement(
+        "odom0", t, position_m=np.array([0.5 * t, 0.0, 0.0]), orientation_xyzw=q,
+        linear_velocity_mps=np.array([0.5, 0.0, 0.0]),
+        angular_velocity_radps=np.array([0.0, 0.0, rate]),
+        pose_covariance=np.eye(6) * 1e-4, twist_covariance=np.eye(6) * 1e-3)
+    ahrs = heading + 0.01 * math.sin(0.3 * t)
+    qa = np.array([0.0, 0.0, math.sin(ahrs / 2), math.cos(ahrs / 2)])
+    imu = ImuMeasurement("imu0", t, frame_id="base_link", orientation_xyzw=qa,
+                         angular_velocity_radps=np.array([0.0, 0.0, rate + 0.002]),
+                         orientation_covariance=np.eye(3) * 4.4e-4,
+                         angular_velocity_covariance=np.eye(3) * 1.6e-5)
+    return wheels, imu
+
+
+def test_records_of_one_stamp_give_the_same_estimate_in_either_arrival_order() -> None:
+    """Lockstep ticks: which of the wheels' and the IMU's records arrives first is the
+    scheduler's choice; the shipped wo_imu.yaml (heading filter, EKF) must not see it."""
+    params = load_params_file(Path(mario_fusion.__file__).parent / "config" / "wo_imu.yaml")
+    params["frequency"] = 50.0
+    config = parse_params(params)
+    runs = []
+    for flip in (lambda k: False, lambda k: True, lambda k: k % 3 == 0):
+        core = FusionCore(config)
+        heading, states = 0.0, []
+        for k in range(1, 400):
+            t = 0.02 * k
+            rate = 0.3 * math.sin(0.05 * t)
+            heading += rate * 0.02
+            pair = _tick_records(t, heading, rate)
+            for record in (pair[::-1] if flip(k) else pair):
+                core.add(record)
+            if k % 2 == 0:  # the filter's 50 Hz cycle on every other 100 Hz tick
+                states.append(core.update(t).state)
+        runs.append(np.array(states))
+    assert np.array_equal(runs[0], runs[1]) and np.array_equal(runs[0], runs[2])
