@@ -27,11 +27,15 @@ from std_msgs.msg import Bool
 from mario_tools.drive_metrics import DriveRecord
 from mario_tools.metrics import Trajectory
 
-_RELIABLE = QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE)
-_SENSOR = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT)
+# Deep queues (the recorder's depth): the figures are computed from what this listener
+# took, and a 50-deep queue lost samples when the monitor was starved for a moment (a
+# same-seed GPS drive's v_x tracking came out 0.3 % apart; the bags were identical).
+_DEPTH = 1000
+_RELIABLE = QoSProfile(depth=_DEPTH, reliability=ReliabilityPolicy.RELIABLE)
+_SENSOR = QoSProfile(depth=_DEPTH, reliability=ReliabilityPolicy.BEST_EFFORT)
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=QoSDurabilityPolicy.TRANSIENT_LOCAL)
-#: wall seconds the monitor lets messages gather between takes (queues are 50 deep)
+#: wall seconds the monitor lets messages gather between takes (queues are _DEPTH deep)
 _BATCH_S = 0.02
 ESTIMATE_TOPICS = ("/wheel/odom", "/vo/odom", "/vo/odom_corrected", "/vo/odom_filtered",
                    "/odometry/filtered")
@@ -42,6 +46,7 @@ RECORD_TOPICS = {
     "/route/cmd_vel_stamped": "geometry_msgs/msg/TwistStamped",
     "/joint_states": "sensor_msgs/msg/JointState", "/joint_commands": "sensor_msgs/msg/JointState",
     "/imu/data": "sensor_msgs/msg/Imu", "/gps/fix": "sensor_msgs/msg/NavSatFix",
+    "/odometry/gps": "nav_msgs/msg/Odometry",  # navsat's output, as the fusion fused it
     "/vo/quality": "diagnostic_msgs/msg/DiagnosticStatus",
     "/vo/odom_filtered": "nav_msgs/msg/Odometry",
     "/vo/drift_status": "diagnostic_msgs/msg/DiagnosticStatus",

@@ -108,7 +108,8 @@ def main() -> int:
     config = parse_params(params)
     for bag in a.bags:
         gt, est, _ = trajectories_from_bag(bag)
-        row: dict = {"bag": bag, "config": a.config, "set": a.sets}
+        row: dict = {"bag": bag, "config": a.config, "set": a.sets,
+                     "distance_m": round(path_length_m(gt.xyz), 2)}
         for key in ("wheel_odom", "vo", "fused"):
             if key in est:
                 row[key] = _rmse(gt, est[key])
