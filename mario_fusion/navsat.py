@@ -66,6 +66,9 @@ class NavsatConfig:
     world_frame: str = "odom"
     #: *here*: fixes whose horizontal standard deviation exceeds this (m) are not used.
     max_horizontal_std_m: float = math.inf
+    #: *here*: convert and publish each fix as it arrives (not on the timer) and answer every
+    #: fix on ``navsat/status``, so a lockstep twin can wait for the answer (drives).
+    lockstep: bool = False
 
 
 _FLOATS = {"frequency": "frequency_hz", "delay": "delay_s",
@@ -74,7 +77,7 @@ _FLOATS = {"frequency": "frequency_hz", "delay": "delay_s",
            "max_horizontal_std": "max_horizontal_std_m"}
 _BOOLS = {"zero_altitude", "publish_filtered_gps", "use_odometry_yaw", "wait_for_datum",
           "use_local_cartesian", "broadcast_cartesian_transform",
-          "broadcast_cartesian_transform_as_parent_frame"}
+          "broadcast_cartesian_transform_as_parent_frame", "lockstep"}
 _ALIASES = {"broadcast_utm_transform": "broadcast_cartesian_transform",
             "broadcast_utm_transform_as_parent_frame":
                 "broadcast_cartesian_transform_as_parent_frame"}

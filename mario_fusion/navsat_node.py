@@ -9,7 +9,11 @@ to /imu/data) and ``odometry/filtered``; publishes ``odometry/gps`` (nav_msgs/Od
 odometry's frame: the robot origin's position with the fix's covariance) and, with
 ``publish_filtered_gps``, ``gps/filtered`` (NavSatFix of the filtered position). Unknown
 parameters stop the node. Fixes with NO_FIX status, NaN or an unknown or zero covariance are
-refused with a warning naming the reason and never published.
+refused with a warning naming the reason and never published. With ``lockstep`` (a MARIO
+extension, for drives) each fix is published as it arrives and every fix, used or not, is
+answered on ``navsat/status`` (DiagnosticStatus: stamp_ns, used, reason), so the lockstep
+twin can hold /clock until navsat has answered and the filter sees the fix on the same tick
+in every run.
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import rclpy
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -84,6 +89,8 @@ class NavsatNode(Node):
         self._pub = self.create_publisher(Odometry, "odometry/gps", 10)
         self._pub_filtered = (self.create_publisher(NavSatFix, "gps/filtered", 10)
                               if self.config.publish_filtered_gps else None)
+        self._pub_status = (self.create_publisher(DiagnosticStatus, "navsat/status", 10)
+                            if self.config.lockstep else None)
         self._pending: list[GpsFix] = []
         self._last_filtered_from: Odometry | None = None
         self.create_timer(1.0 / self.config.frequency_hz, self._on_timer)
@@ -103,11 +110,28 @@ class NavsatNode(Node):
             else:
                 self.get_logger().warning(f"fix refused ({err.reason}, {count} so far): {err}",
                                           throttle_duration_sec=5.0)
+            self._answer(msg, err.reason)
             return
         if self._first_fix_s is None:
             self._first_fix_s = fix.stamp_s
         self._fix = fix
         self._pending = [*self._pending[-49:], fix]
+        if self.config.lockstep:  # now, before the twin's next /clock (it waits for the answer)
+            now_s = self.get_clock().now().nanoseconds * 1e-9
+            self._answer(msg, "" if self._publish_pending(now_s) else "no_datum")
+
+    def _answer(self, msg: NavSatFix, reason: str) -> None:
+        """lockstep: navsat/status for every fix, used or not (stamp_ns names the fix)."""
+        if self._pub_status is None:
+            return
+        status = DiagnosticStatus(name="navsat_transform", hardware_id="gps")
+        status.level = DiagnosticStatus.OK if not reason else DiagnosticStatus.WARN
+        status.message = "published" if not reason else f"not used: {reason}"
+        stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        status.values = [KeyValue(key="stamp_ns", value=str(stamp_ns)),
+                         KeyValue(key="used", value=str(not reason).lower()),
+                         KeyValue(key="reason", value=reason)]
+        self._pub_status.publish(status)
 
     def _on_imu(self, msg: Imu) -> None:
         if msg.orientation_covariance[0] == -1.0:
@@ -146,10 +170,18 @@ class NavsatNode(Node):
 
     def _on_timer(self) -> None:
         now_s = self.get_clock().now().nanoseconds * 1e-9
+        # in lockstep each fix is published as it arrives (_on_fix)
+        ready = self.transform.ready if self.config.lockstep else self._publish_pending(now_s)
+        if ready and self._pub_filtered is not None and self._odom is not None \
+                and self._odom is not self._last_filtered_from:
+            self._publish_filtered(self._pub_filtered, self._odom)
+
+    def _publish_pending(self, now_s: float) -> bool:
+        """Convert and publish the fixes waiting since the last call; False without a datum."""
         if not self.transform.ready:
             self._try_datum(now_s)
             if not self.transform.ready:
-                return
+                return False
         world = self._odom.header.frame_id if self._odom is not None else self.config.world_frame
         for fix in self._pending:
             try:
@@ -172,22 +204,24 @@ class NavsatNode(Node):
             msg.pose.covariance = [float(v) for v in cov.ravel()]
             self._pub.publish(msg)
         self._pending = []
-        if self._pub_filtered is not None and self._odom is not None \
-                and self._odom is not self._last_filtered_from:
-            self._last_filtered_from = self._odom
-            p = self._odom.pose.pose.position
-            lat, lon, alt = self.transform.to_geodetic(np.array([p.x, p.y, p.z]))
-            if all(math.isfinite(v) for v in (lat, lon, alt)):
-                gps = NavSatFix()
-                gps.header.stamp = self._odom.header.stamp
-                gps.header.frame_id = self.config.base_link_frame
-                gps.status.status = NavSatStatus.STATUS_FIX
-                gps.status.service = NavSatStatus.SERVICE_GPS
-                gps.latitude, gps.longitude, gps.altitude = lat, lon, alt
-                c = np.asarray(self._odom.pose.covariance).reshape(6, 6)[:3, :3]
-                gps.position_covariance = [float(v) for v in c.ravel()]
-                gps.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
-                self._pub_filtered.publish(gps)
+        return True
+
+    def _publish_filtered(self, pub: Any, odom: Odometry) -> None:
+        """gps/filtered: the filter's latest position as a NavSatFix."""
+        self._last_filtered_from = odom
+        p = odom.pose.pose.position
+        lat, lon, alt = self.transform.to_geodetic(np.array([p.x, p.y, p.z]))
+        if all(math.isfinite(v) for v in (lat, lon, alt)):
+            gps = NavSatFix()
+            gps.header.stamp = odom.header.stamp
+            gps.header.frame_id = self.config.base_link_frame
+            gps.status.status = NavSatStatus.STATUS_FIX
+            gps.status.service = NavSatStatus.SERVICE_GPS
+            gps.latitude, gps.longitude, gps.altitude = lat, lon, alt
+            c = np.asarray(odom.pose.covariance).reshape(6, 6)[:3, :3]
+            gps.position_covariance = [float(v) for v in c.ravel()]
+            gps.position_covariance_type = NavSatFix.COVARIANCE_TYPE_KNOWN
+            pub.publish(gps)
 
 
 def main(args: list[str] | None = None) -> int:

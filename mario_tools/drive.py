@@ -123,8 +123,15 @@ def _overrides(args: argparse.Namespace, world: str) -> dict[str, Any]:
         "route.start_delay_s": 1.0,
         "base.singularity_avoidance": not args.no_singularity_avoidance,
     }
+    from mario_teleop.routes import IcrSweepRoute, parse_route
+
     listeners = 1 + (1 if args.record else 0)  # the node itself, and a recorder
-    o["twin.wait_for_subscribers"] = [f"/imu/data:{listeners}"]  # fusion
+    # the base's /joint_states too (and the monitor's, on icr-sweep): a base whose
+    # subscription matched after the first sample answered it with no /wheel/odom, and
+    # that same-seed drive's estimate differed from its first sample on
+    icr = isinstance(parse_route(args.route, args.speed), IcrSweepRoute)
+    o["twin.wait_for_subscribers"] = [f"/imu/data:{listeners}",  # fusion
+                                      f"/joint_states:{listeners + int(icr)}"]  # base
     if args.camera != "off":  # VO answers every frame before the twin goes on
         o["twin.lockstep_topics"] = [*o["twin.lockstep_topics"], "/vo/quality:0"]
         o["twin.wait_for_subscribers"] += [f"/stereo/{side}/{kind}:{listeners}"

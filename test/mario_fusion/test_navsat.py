@@ -170,3 +170,75 @@ def test_node_refuses_unknown_parameters(ros_domain: int) -> None:
          "magnetic_declination_radian:=0.04"], capture_output=True, text=True, timeout=60)
     assert proc.returncode == 1
     assert "unknown navsat_transform parameters ['magnetic_declination_radian']" in proc.stderr
+
+
+@pytest.mark.slow
+def test_node_in_lockstep_answers_every_fix_as_it_arrives(ros_domain: int, tmp_path: Path
+                                                          ) -> None:
+    """lockstep: each fix, used or not, is answered on navsat/status with its stamp, and a
+    used one reaches odometry/gps at once (the timer is too slow to have published it)."""
+    import subprocess
+    import sys
+    import time
+
+    import rclpy
+    from diagnostic_msgs.msg import DiagnosticStatus
+    from nav_msgs.msg import Odometry
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import NavSatFix
+
+    from mario_tools.ros_env import graph_env
+
+    log = tmp_path / "navsat.log"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mario_fusion.navsat_node", "--ros-args",
+         "-p", "lockstep:=true", "-p", "frequency:=0.01", "-p", "max_horizontal_std:=0.1",
+         "-p", "wait_for_datum:=true", "-p", "datum:=[53.0, 8.0, 0.0]"],
+        env=graph_env(ros_domain), stdout=log.open("w"), stderr=subprocess.STDOUT)
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    node = rclpy.create_node("navsat_test_driver", context=ctx)
+    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    try:
+        pub = node.create_publisher(NavSatFix, "/gps/fix", qos_profile_sensor_data)
+        statuses: list[DiagnosticStatus] = []
+        odoms: list[Odometry] = []
+        status_sub = node.create_subscription(DiagnosticStatus, "/navsat/status",
+                                              statuses.append, 10)
+        node.create_subscription(Odometry, "/odometry/gps", odoms.append, 10)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and (pub.get_subscription_count() == 0
+                                               or status_sub.get_publisher_count() == 0):
+            assert proc.poll() is None, log.read_text()
+            executor.spin_once(timeout_sec=0.1)
+        time.sleep(0.5)  # let the node's reader match this writer too
+        sent = []
+        for k, (status, std) in enumerate([(2, 0.015), (-1, 0.015), (2, 0.5), (2, 0.015)]):
+            fix = NavSatFix()
+            fix.header.stamp.sec, fix.header.stamp.nanosec = 100 + k, 0
+            fix.header.frame_id = "base_link"
+            fix.status.status = status
+            fix.latitude, fix.longitude = (53.0 + 1e-5 * k, 8.0) if status >= 0 else (
+                math.nan, math.nan)
+            fix.position_covariance = [std ** 2, 0, 0, 0, std ** 2, 0, 0, 0, 4 * std ** 2]
+            fix.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
+            pub.publish(fix)
+            sent.append((100 + k) * 1_000_000_000)
+            end = time.monotonic() + 5
+            while time.monotonic() < end and len(statuses) <= k:
+                executor.spin_once(timeout_sec=0.05)
+        for _ in range(10):
+            executor.spin_once(timeout_sec=0.05)
+    finally:
+        executor.shutdown()
+        node.destroy_node()
+        rclpy.shutdown(context=ctx)
+        proc.send_signal(2)
+        proc.wait(timeout=10)
+    answers = [{kv.key: kv.value for kv in s.values} for s in statuses]
+    assert [int(a["stamp_ns"]) for a in answers] == sent, log.read_text()
+    assert [a["used"] for a in answers] == ["true", "false", "false", "true"]
+    assert answers[1]["reason"] and answers[2]["reason"] == "too_uncertain"
+    assert [o.header.stamp.sec for o in odoms] == [100, 103]
+    assert odoms[1].pose.pose.position.y == pytest.approx(3 * 1e-5 * 111_250, rel=0.01)

@@ -37,6 +37,10 @@ def test_topic_specs_parse_and_bad_ones_are_refused():
         parse_lockstep_topics(["/odom:0.1"])
     with pytest.raises(SimConfigError, match="not a number"):
         parse_lockstep_topics(["/cmd_vel:soon"])
+    # lead 0 (answered before /clock) only for streams that answer every sample of a tick
+    assert parse_lockstep_topics(["/navsat/status:0"]) == {"/navsat/status": 0.0}
+    with pytest.raises(SimConfigError, match="lead 0"):
+        parse_lockstep_topics(["/cmd_vel:0"])
 
 
 @pytest.mark.slow
