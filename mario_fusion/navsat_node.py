@@ -92,6 +92,7 @@ class NavsatNode(Node):
         self._pub_status = (self.create_publisher(DiagnosticStatus, "navsat/status", 10)
                             if self.config.lockstep else None)
         self._pending: list[GpsFix] = []
+        self._last_error = ""
         self._last_filtered_from: Odometry | None = None
         self.create_timer(1.0 / self.config.frequency_hz, self._on_timer)
         if self.config.broadcast_cartesian_transform:
@@ -118,7 +119,8 @@ class NavsatNode(Node):
         self._pending = [*self._pending[-49:], fix]
         if self.config.lockstep:  # now, before the twin's next /clock (it waits for the answer)
             now_s = self.get_clock().now().nanoseconds * 1e-9
-            self._answer(msg, "" if self._publish_pending(now_s) else "no_datum")
+            self._publish_pending(now_s)
+            self._answer(msg, self._last_error)
 
     def _answer(self, msg: NavSatFix, reason: str) -> None:
         """lockstep: navsat/status for every fix, used or not (stamp_ns names the fix)."""
@@ -177,7 +179,10 @@ class NavsatNode(Node):
             self._publish_filtered(self._pub_filtered, self._odom)
 
     def _publish_pending(self, now_s: float) -> bool:
-        """Convert and publish the fixes waiting since the last call; False without a datum."""
+        """Convert and publish the fixes waiting since the last call; False without a datum.
+
+        ``self._last_error`` keeps why the last of them was not published ("" if it was)."""
+        self._last_error = "no_datum"
         if not self.transform.ready:
             self._try_datum(now_s)
             if not self.transform.ready:
@@ -188,6 +193,7 @@ class NavsatNode(Node):
                 out = self.transform.to_world(fix, self._robot_yaw())
             except MeasurementError as err:
                 self.get_logger().warning(str(err), throttle_duration_sec=5.0)
+                self._last_error = err.reason
                 continue
             msg = Odometry()
             msg.header.stamp = time_to_ros(out.stamp_s)
@@ -200,9 +206,11 @@ class NavsatNode(Node):
             cov[:3, :3] = out.covariance
             cov[3:, 3:] = np.eye(3) * 1e6  # orientation not measured
             if not np.isfinite(out.position_m).all():
+                self._last_error = "nan"
                 continue
             msg.pose.covariance = [float(v) for v in cov.ravel()]
             self._pub.publish(msg)
+            self._last_error = ""
         self._pending = []
         return True
 

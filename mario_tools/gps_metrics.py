@@ -56,6 +56,23 @@ def row_end_times(gt: Trajectory, row_length_m: float) -> list[float]:
     return out
 
 
+def _headland_rtk(f: NDArray[np.float64], q: NDArray[np.int_], t_end_s: float, gt: Trajectory,
+                  fused: Trajectory) -> dict[str, float | None]:
+    """After the robot leaves an alley at ``t_end_s``: seconds to the first RTK fix
+    (``rtk_after_s``) and the fused error at the last fix of that unbroken RTK run
+    (``rtk_error_m``: the estimate the headland's RTK hands to the next alley); None
+    without RTK before the drive ends."""
+    after = np.flatnonzero((f[:, 0] > t_end_s) & (q == QUALITY_CODES["rtk"]))
+    if len(after) == 0:
+        return {"rtk_after_s": None, "rtk_error_m": None}
+    first = last = int(after[0])
+    while last + 1 < len(q) and q[last + 1] == QUALITY_CODES["rtk"]:
+        last += 1
+    ts = np.array([min(max(float(f[last, 0]), fused.t_s[0]), fused.t_s[-1])])
+    return {"rtk_after_s": float(f[first, 0] - t_end_s),
+            "rtk_error_m": float(_error_2d(gt, fused, ts)[0])}
+
+
 def gps_figures(fixes: NDArray[np.float64], gt: Trajectory, fused: Trajectory | None,
                 t_start_s: float, t_end_s: float,
                 row_length_m: float | None = None) -> dict[str, Any]:
@@ -90,8 +107,13 @@ def gps_figures(fixes: NDArray[np.float64], gt: Trajectory, fused: Trajectory | 
         per = []
         for t in ends:
             ts = np.array([min(max(t, fused.t_s[0]), fused.t_s[-1])])
-            per.append({"t_s": t - t_start_s, "error_m": float(_error_2d(gt, fused, ts)[0])})
+            row: dict[str, Any] = {"t_s": t - t_start_s,
+                                   "error_m": float(_error_2d(gt, fused, ts)[0])}
+            row.update(_headland_rtk(f, q, t, gt, fused))
+            per.append(row)
+        rtk_errors = [p["rtk_error_m"] for p in per if p["rtk_error_m"] is not None]
         out["row_ends"] = {"max_error_m": max((p["error_m"] for p in per), default=None),
+                           "max_rtk_error_m": max(rtk_errors, default=None),
                            "per_row_end": per}
     if fused is not None and len(fused) > 1:
         ts = _inside(fused, t_start_s, t_end_s)
@@ -163,6 +185,13 @@ def gps_drive_setup(args: Any, camera: bool, overrides: dict[str, Any],
     overrides["twin.gps_model"] = args.gps
     spawn = {k[len("twin."):]: v for k, v in overrides.items() if k.startswith("twin.")}
     overrides.update(navsat_overrides(spawn))
+    # lockstep: navsat answers every fix before the twin's /clock, so the filter's cycle on
+    # that tick has the fix in every run (else same-seed drives differed by 5 cm at fixes)
+    overrides["navsat.lockstep"] = True
+    overrides["twin.lockstep_topics"] = [*overrides["twin.lockstep_topics"], "/navsat/status:0"]
+    listeners = 2 + (1 if args.record else 0)  # navsat, the drive's monitor, a recorder
+    overrides["twin.wait_for_subscribers"] = [*overrides["twin.wait_for_subscribers"],
+                                              f"/gps/fix:{listeners}"]
     enable.append("navsat")
     return args.fusion or ("svo_wo_imu_gps" if camera else "wo_imu_gps")
 

@@ -167,11 +167,14 @@ DRIVES = (
         quick=None),
     Row("orchard_gps", ("drive", "--route", "orchard-loop", "--gps", "sky_view", "--no-report"),
         "sky-view GPS (docs/fusion.md): fix / RTK fraction; fused max 2-D error, m; worst "
-        "error where an alley is left, m",
+        "error where an alley is left (dead-reckoned), m; worst once the headland's RTK "
+        "is back, m",
         lambda d: f"{_fmt(_get(d, 'gps.fix_fraction'))} / {_fmt(_get(d, 'gps.rtk_fraction'))}; "
                   f"{_fmt(_get(d, 'fused.max_2d_m'), ' m')}; "
-                  f"{_fmt(_get(d, 'row_ends.max_error_m'), ' m')}",
-        "1 m at the end of a 100 m row is acceptable", quick=None, field_variant=True),
+                  f"{_fmt(_get(d, 'row_ends.max_error_m'), ' m')}; "
+                  f"{_fmt(_get(d, 'row_ends.max_rtk_error_m'), ' m', 3)}",
+        "1 m at the end of a 100 m row is acceptable; issue floors 0.5 m everywhere, 0.15 m "
+        "where each alley is left (with the camera, field)", quick=None, field_variant=True),
     Row("rectangle_25x15_vga", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
                                 "--camera", "vga", "--no-report"),
         "VO 2-D / 3-D drift; SVO+WO+IMU 2-D, %",

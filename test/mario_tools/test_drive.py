@@ -114,3 +114,31 @@ def test_icr_sweep_with_and_without_singularity_avoidance():
         pytest.xfail(f"servo rate measured from /joint_states "
                      f"{on['max_measured_steer_rate_rad_s']:.1f} rad/s > 6.6: an open finding "
                      "(docs/sim.md, Steering servos)")
+
+
+@pytest.mark.timeout(600)
+def test_gps_drive_takes_the_fix_back_at_each_headland(tmp_path):
+    """`--gps sky_view` through the real graph (issue 13): the canopy takes the fix away in
+    the alleys, navsat answers every fix in lockstep, and the headland's RTK (1.5 cm)
+    brings the fused estimate back after each alley without a jump."""
+    logs = tmp_path / "logs"
+    proc = subprocess.run(
+        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "orchard-loop:20x3",
+         "--gps", "sky_view", "--timeout", "500", "--json", "--no-report", "--log-dir",
+         str(logs)], capture_output=True, text=True, timeout=560, check=False)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout)
+    gps = result["gps"]
+    assert gps["fixes"] > 100
+    assert 0.0 < gps["rtk_fraction"] < gps["fix_fraction"] < 0.9  # the canopy is real
+    ends = result["row_ends"]["per_row_end"]
+    assert len(ends) == 2
+    for end in ends:
+        assert end["rtk_after_s"] is not None and end["rtk_after_s"] < 10.0
+        assert end["rtk_error_m"] < 0.1, ends
+    assert gps["largest_step_jump_m"] < 0.2  # the issue's floor for the return of the fix
+    assert gps["fused_max_error_m"] < 0.5
+    navsat = yaml.safe_load((logs / "params" / "navsat.yaml").read_text())
+    assert navsat["/**"]["ros__parameters"]["lockstep"] is True
+    twin_log = "".join(p.read_text() for p in logs.glob("twin*"))
+    assert "/navsat/status silent" not in twin_log  # navsat answered every fix

@@ -46,3 +46,28 @@ def test_loop_figures() -> None:
     assert out["outages"]["worst_error_m"] == pytest.approx(0.1, abs=0.01)  # mid-row
     assert len(out["row_ends"]["per_row_end"]) == 2
     assert out["row_ends"]["max_error_m"] < 0.01  # the drift model is 0 at the ends
+
+
+def test_the_headland_rtk_figure_is_the_error_the_next_alley_starts_with() -> None:
+    """Leaving the alley 0.4 m off; RTK once the robot is 0.5 m out on the headland takes
+    the estimate back to 2 cm: the row end says 0.4 m, the headland's RTK 0.02 m."""
+    t = np.arange(0.0, 60.0, 0.02)
+    s = 0.5 * t
+    x = np.where(s < 20, s, np.where(s < 25, 20 + 1.5 * np.sin((s - 20) / 5 * np.pi),
+                                     20 - (s - 25)))
+    y = np.where(s < 20, 0.0, np.where(s < 25, 1.5 - 1.5 * np.cos((s - 20) / 5 * np.pi), 3.0))
+    gt = _traj(t, x, y)
+    fused = _traj(t, x, y + np.where(t < 43.0, 0.4, 0.02))
+    ft = t[::10]
+    status = np.where(np.interp(ft, t, x) > 20.5, 2, -1)
+    fixes = np.stack([ft, status, np.full(len(ft), 0.015 ** 2)], axis=1)
+    out = gps_figures(fixes, gt, fused, 0.0, 59.9, row_length_m=20.0)
+    (end,) = out["row_ends"]["per_row_end"]
+    assert end["error_m"] == pytest.approx(0.4, abs=1e-6)
+    assert end["rtk_after_s"] == pytest.approx(1.2, abs=0.21)  # x > 20.5 from t = 41.1 s
+    assert end["rtk_error_m"] == pytest.approx(0.02, abs=1e-6)
+    assert out["row_ends"]["max_rtk_error_m"] == pytest.approx(0.02, abs=1e-6)
+    no_rtk = gps_figures(np.stack([ft, np.full(len(ft), -1.0), np.zeros(len(ft))], axis=1),
+                         gt, fused, 0.0, 59.9, row_length_m=20.0)
+    assert no_rtk["row_ends"]["per_row_end"][0]["rtk_error_m"] is None
+    assert no_rtk["row_ends"]["max_rtk_error_m"] is None
