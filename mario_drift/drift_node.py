@@ -96,8 +96,24 @@ class DriftCorrectorNode(Node):
         stamp, feats = quality_features(msg, self.model.inputs)
         if stamp is None or stamp <= self._last_ns:
             return
+        kv = {k.key: k.value for k in msg.values}
+        if feats is None and kv.get("failed", "false").lower() in ("true", "1") \
+                and "initialising" not in kv.get("reason", "") and stamp not in self._odom:
+            # VO publishes no odometry for a failed frame: answer it on the status topic
+            # anyway, so every stereo pair gets one answer (the lockstep twin waits for it)
+            self._status(stamp, DiagnosticStatus.OK, "VO frame failed: nothing to correct",
+                         [("vo_failed", "true")])
+            return
         self._quality[stamp] = feats
         self._flush()
+
+    def _status(self, stamp_ns: int, level: bytes, message: str,
+                values: list[tuple[str, str]]) -> None:
+        st = DiagnosticStatus(name=NODE_NAME, hardware_id="stereo_camera", level=level,
+                              message=message)
+        st.values = [KeyValue(key=k, value=v) for k, v in (("stamp_ns", str(stamp_ns)),
+                                                            *values)]
+        self._pub_status.publish(st)
 
     def _flush(self) -> None:
         for stamp in sorted(self._odom):
@@ -126,17 +142,16 @@ class DriftCorrectorNode(Node):
         lin.x, lin.y, lin.z = (float(lin.x * out.ratio_xy), float(lin.y * out.ratio_xy),
                                float(lin.z * out.ratio_z))
         self._pub.publish(msg)
-        st = DiagnosticStatus(name=NODE_NAME, hardware_id="stereo_camera")
-        st.level = DiagnosticStatus.WARN if out.clipped or out.uncorrected else DiagnosticStatus.OK
-        st.message = ("inputs outside the training range (clipped)" if out.clipped else
-                      "no quality for this frame (unscaled)" if out.uncorrected else "ok")
-        st.values = [KeyValue(key=k, value=v) for k, v in (
-            ("stamp_ns", str(self._last_ns)), ("ratio_xy", f"{out.ratio_xy:.6f}"),
-            ("ratio_z", f"{out.ratio_z:.6f}"), ("clipped", str(out.clipped).lower()),
-            ("uncorrected", str(out.uncorrected).lower()),
-            ("clipped_frames", str(self.corrector.clipped_frames)),
-            ("frames", str(self.corrector.frames)))]
-        self._pub_status.publish(st)
+        self._status(
+            self._last_ns,
+            DiagnosticStatus.WARN if out.clipped or out.uncorrected else DiagnosticStatus.OK,
+            "inputs outside the training range (clipped)" if out.clipped else
+            "no quality for this frame (unscaled)" if out.uncorrected else "ok",
+            [("ratio_xy", f"{out.ratio_xy:.6f}"), ("ratio_z", f"{out.ratio_z:.6f}"),
+             ("clipped", str(out.clipped).lower()),
+             ("uncorrected", str(out.uncorrected).lower()),
+             ("clipped_frames", str(self.corrector.clipped_frames)),
+             ("frames", str(self.corrector.frames))])
 
 
 def main(args: Sequence[str] | None = None) -> int:

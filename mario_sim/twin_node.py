@@ -298,10 +298,11 @@ _LAPSE_FORGIVEN = 100
 _LOCKSTEP_TYPES = {"/joint_commands": JointState, "/cmd_vel": Twist, "/vo/odom": Odometry,
                    "/route/cmd_vel_stamped": TwistStamped, "/wheel/odom": Odometry,
                    "/vo/quality": DiagnosticStatus, "/odometry/filtered": Odometry,
-                   "/navsat/status": DiagnosticStatus}
+                   "/navsat/status": DiagnosticStatus, "/vo/drift_status": DiagnosticStatus}
 #: lead-0 streams: the TickOutput field whose samples each one answers (navsat answers
-#: every fix in lockstep, used or not)
-_ANSWERS = {"/wheel/odom": "joints", "/vo/quality": "stereo", "/navsat/status": "gps"}
+#: every fix in lockstep, used or not; the drift corrector every VO frame, failed or not)
+_ANSWERS = {"/wheel/odom": "joints", "/vo/quality": "stereo", "/navsat/status": "gps",
+            "/vo/drift_status": "stereo"}
 
 
 def parse_lockstep_topics(items: list[str]) -> dict[str, float]:
@@ -379,7 +380,7 @@ def run(node: TwinNode, executor: SingleThreadedExecutor) -> None:
         # answer (the first ticks would run free for however long that took to arrive). The
         # clock leaves zero first: a node ignoring poses at time zero then takes the first one.
         for topic in ("/joint_commands", "/route/cmd_vel_stamped", "/wheel/odom",
-                      "/vo/quality", "/navsat/status"):
+                      "/vo/quality", "/navsat/status", "/vo/drift_status"):
             if topic in node.last_heard_s and node.count_publishers(topic) > 0:
                 node.last_heard_s[topic] = 0.0
         node._pub_clock.publish(Clock(clock=conv.time_to_stamp(1e-9)))

@@ -259,6 +259,10 @@ def run(args: argparse.Namespace) -> int:
         drift_overrides, drift_on, drift_off = drive_nodes(args, camera)
         overrides.update(drift_overrides)
         enable += drift_on
+        if drift_on:  # the corrector answers every frame before /clock: the smoothed
+            # chain (vo_smoother) then fuses each frame on the same tick in every run
+            overrides["twin.lockstep_topics"] = [*overrides["twin.lockstep_topics"],
+                                                 "/vo/drift_status:0"]
         overrides.update(lch.parse_set(item) for item in args.sets)  # the user's word last
         spec = lch.LaunchSpec.from_yaml(lch.resolve_launch_file("sim"), overrides,
                                         enable=enable, disable=drift_off,

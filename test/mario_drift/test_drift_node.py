@@ -124,16 +124,23 @@ def test_node_scales_each_frame_before_chaining_over_dds(tmp_path, ros_domain):
         odom_pub.publish(odom(2, 2.0))
         odom_pub.publish(odom(3, 3.0))
         q_pub.publish(quality(3, 150.0))
+        # frame 4 failed: VO sends its quality and no pose; it is still answered
+        q_pub.publish(quality(4, 0.0, failed=True))
+        odom_pub.publish(odom(5, 4.0))
+        q_pub.publish(quality(5, 90.0))
         deadline = time.monotonic() + 30
-        while len(got) < 4 and time.monotonic() < deadline:
+        while (len(got) < 5 or len(status) < 6) and time.monotonic() < deadline:
             ex.spin_once(timeout_sec=0.1)
         xs = [m.pose.pose.position.x for m in got]
-        assert xs == pytest.approx([0.0, 0.5, 1.0, 1.5]), xs
+        assert xs == pytest.approx([0.0, 0.5, 1.0, 1.5, 2.0]), xs
         assert got[2].header.stamp.sec == 12
         for _ in range(20):
             ex.spin_once(timeout_sec=0.05)
-        last = {kv.key: kv.value for kv in status[-1].values}
-        assert last["clipped"] == "true" and last["clipped_frames"] == "1"
+        answers = {int(kv["stamp_ns"]) // 1_000_000_000 - 10: kv for kv in (
+            {k.key: k.value for k in st.values} for st in status)}
+        assert sorted(answers) == [0, 1, 2, 3, 4, 5]  # one answer per frame, failed or not
+        assert answers[3]["clipped"] == "true" and answers[3]["clipped_frames"] == "1"
+        assert answers[4]["vo_failed"] == "true" and "ratio_xy" not in answers[4]
     finally:
         node.destroy_node()
         rclpy.shutdown(context=ctx)
