@@ -77,6 +77,11 @@ def test_parameters_reach_an_rclpy_node_and_sigint_stops_it_cleanly(tmp_path, ro
     launcher.start()
     try:
         line = wait_for_line(launcher.log_path("talker"), "name=")
+        # Ctrl-C once the node spins: a SIGINT while it was still making its publisher
+        # (between the two lines) exited 1 once in a loaded CI run; that is start-up, not
+        # the clean stop this test is about
+        wait_for_line(launcher.log_path("talker"), "ready")
+        time.sleep(0.2)
         pid = launcher.pids["talker"]
         assert child.proc_stat(pid)[2] == pid  # leads its own process group
     finally:
