@@ -92,7 +92,6 @@ class NavsatNode(Node):
         self._pub_status = (self.create_publisher(DiagnosticStatus, "navsat/status", 10)
                             if self.config.lockstep else None)
         self._pending: list[GpsFix] = []
-        self._last_error = ""
         self._last_filtered_from: Odometry | None = None
         self.create_timer(1.0 / self.config.frequency_hz, self._on_timer)
         if self.config.broadcast_cartesian_transform:
@@ -119,8 +118,7 @@ class NavsatNode(Node):
         self._pending = [*self._pending[-49:], fix]
         if self.config.lockstep:  # now, before the twin's next /clock (it waits for the answer)
             now_s = self.get_clock().now().nanoseconds * 1e-9
-            self._publish_pending(now_s)
-            self._answer(msg, self._last_error)
+            self._answer(msg, self._publish_pending(now_s))
 
     def _answer(self, msg: NavSatFix, reason: str) -> None:
         """lockstep: navsat/status for every fix, used or not (stamp_ns names the fix)."""
@@ -173,27 +171,27 @@ class NavsatNode(Node):
     def _on_timer(self) -> None:
         now_s = self.get_clock().now().nanoseconds * 1e-9
         # in lockstep each fix is published as it arrives (_on_fix)
-        ready = self.transform.ready if self.config.lockstep else self._publish_pending(now_s)
-        if ready and self._pub_filtered is not None and self._odom is not None \
+        if not self.config.lockstep:
+            self._publish_pending(now_s)
+        if self.transform.ready and self._pub_filtered is not None and self._odom is not None \
                 and self._odom is not self._last_filtered_from:
             self._publish_filtered(self._pub_filtered, self._odom)
 
-    def _publish_pending(self, now_s: float) -> bool:
-        """Convert and publish the fixes waiting since the last call; False without a datum.
-
-        ``self._last_error`` keeps why the last of them was not published ("" if it was)."""
-        self._last_error = "no_datum"
+    def _publish_pending(self, now_s: float) -> str:
+        """Convert and publish the fixes waiting since the last call; returns why the last of
+        them was not published ("no_datum", a refusal's reason, "nan"), "" if it was."""
         if not self.transform.ready:
             self._try_datum(now_s)
             if not self.transform.ready:
-                return False
+                return "no_datum"
+        reason = "no_datum"
         world = self._odom.header.frame_id if self._odom is not None else self.config.world_frame
         for fix in self._pending:
             try:
                 out = self.transform.to_world(fix, self._robot_yaw())
             except MeasurementError as err:
                 self.get_logger().warning(str(err), throttle_duration_sec=5.0)
-                self._last_error = err.reason
+                reason = err.reason
                 continue
             msg = Odometry()
             msg.header.stamp = time_to_ros(out.stamp_s)
@@ -206,13 +204,13 @@ class NavsatNode(Node):
             cov[:3, :3] = out.covariance
             cov[3:, 3:] = np.eye(3) * 1e6  # orientation not measured
             if not np.isfinite(out.position_m).all():
-                self._last_error = "nan"
+                reason = "nan"
                 continue
             msg.pose.covariance = [float(v) for v in cov.ravel()]
             self._pub.publish(msg)
-            self._last_error = ""
+            reason = ""
         self._pending = []
-        return True
+        return reason
 
     def _publish_filtered(self, pub: Any, odom: Odometry) -> None:
         """gps/filtered: the filter's latest position as a NavSatFix."""
