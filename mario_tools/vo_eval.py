@@ -70,7 +70,13 @@ def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | Non
                       overrides: dict[str, Any] | None = None) -> tuple[dict[str, Any], np.ndarray,
                                                                        np.ndarray | None]:
     """Run VO over the folder; returns (result dict, estimated poses (N, 4, 4), gt or None)."""
-    from mario_vo.evaluation import absolute_trajectory_error, kitti_segment_errors, lengths_for
+    from mario_vo.errors import EvaluationError
+    from mario_vo.evaluation import (
+        absolute_trajectory_error,
+        frame_offset,
+        kitti_segment_errors,
+        lengths_for,
+    )
     from mario_vo.kitti import load_sequence
     from mario_vo.odometry import StereoOdometry
     from mario_vo.params import VoParams
@@ -122,6 +128,13 @@ def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | Non
                 "per_length": {f"{L:g}": {"t_err_pct": t, "r_err_deg_per_m": r}
                                for L, (t, r) in seg.per_length.items()},
             }
+            try:
+                off = frame_offset(est, gt, lengths, step)
+                result["frame_offset"] = {"pitch_mrad": off.pitch_mrad,
+                                          "yaw_mrad": off.yaw_mrad, "scale": off.scale,
+                                          "t_err_pct_without": off.t_err_pct_without}
+            except EvaluationError:
+                result["frame_offset"] = None   # no steps to fit (every frame failed)
     return result, est, gt
 
 
@@ -156,6 +169,11 @@ def _human(r: dict[str, Any]) -> str:
         k = r["kitti"]
         lines.append(f"  KITTI metric ({k['segments']} segments of {k['lengths_m']} m): "
                      f"t_err {k['t_err_pct']:.2f} %, r_err {k['r_err_deg_per_m']:.4f} deg/m")
+    if r.get("frame_offset"):
+        o = r["frame_offset"]
+        lines.append(f"  a constant offset of VO's steps from the ground truth's (diagnostic): "
+                     f"pitch {o['pitch_mrad']:+.2f} mrad, yaw {o['yaw_mrad']:+.2f} mrad, scale "
+                     f"{o['scale']:.4f}; t_err without it {o['t_err_pct_without']:.2f} %")
     if "ate_rmse_m" in r:
         lines.append(f"  ATE over {r['path_length_m']:.1f} m: {r['ate_rmse_m']:.3f} m raw, "
                      f"{r['ate_rmse_aligned_m']:.3f} m aligned, final {r['final_error_m']:.3f} m")
@@ -232,4 +250,8 @@ def _human_spread(s: dict[str, Any]) -> str:
     t = (s.get("kitti") or {}).get("t_err_pct")
     if isinstance(t, dict):
         lines.append(f"  {'KITTI t_err, %':<16} {t['median']:.3f} [{t['min']:.3f}, {t['max']:.3f}]")
+    w = (s.get("frame_offset") or {}).get("t_err_pct_without")
+    if isinstance(w, dict):
+        lines.append(f"  {'t_err, % without a constant offset (diagnostic)':<16} {w['median']:.3f} "
+                     f"[{w['min']:.3f}, {w['max']:.3f}]")
     return "\n".join(lines)

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from mario_vo.errors import EvaluationError
-from mario_vo.geometry import invert_transform, rotation_angle_rad
+from mario_vo.geometry import invert_transform, rotation_angle_rad, so3_exp
 
 Array = NDArray[np.float64]
 
@@ -150,3 +150,51 @@ def absolute_trajectory_error(est: Array, gt: Array) -> AteResult:
     else:
         al = raw
     return AteResult(raw, al, float(path_distances(gt)[-1]), float(np.linalg.norm(pe[-1] - pg[-1])))
+
+
+@dataclass(frozen=True)
+class FrameOffset:
+    """A constant offset between VO's and the ground truth's frame, read off the per-frame
+    translations: the rotation about the optical x (pitch) and y (yaw) axes, mrad, and the
+    scale that best map VO's steps onto the ground truth's, and the KITTI t_err, %, that is
+    left once both are removed (:func:`frame_offset`)."""
+
+    pitch_mrad: float
+    yaw_mrad: float
+    scale: float
+    t_err_pct_without: float
+
+
+def frame_offset(est: Array, gt: Array, lengths_m: Sequence[float], step: int = 1
+                 ) -> FrameOffset:
+    """Fit t_gt,k ≈ s R(a, b) t_vo,k over all frames (R a small rotation about the optical
+    x and y axes; linearised, so least squares in s, a, b), then score est with R and s
+    removed (poses R P R^T, translations × s) by :func:`kitti_segment_errors`.
+
+    A diagnostic, never applied to VO: an offset that is constant along a sequence is what a
+    misaligned camera-to-ground-truth calibration or a biased baseline would leave, and a
+    t_err that falls far once it is removed says how much of the figure that is. Rotation
+    about the optical axis (z) is left out: forward steps do not observe it. Raises
+    EvaluationError when VO's steps cannot determine the fit (every frame failed).
+    """
+    est = np.asarray(est, dtype=np.float64)
+    gt = np.asarray(gt, dtype=np.float64)
+    _check(est, gt)
+    t_vo = np.array([(invert_transform(est[k - 1]) @ est[k])[:3, 3] for k in range(1, len(est))])
+    t_gt = np.array([(invert_transform(gt[k - 1]) @ gt[k])[:3, 3] for k in range(1, len(gt))])
+    # s R t ≈ s t + w × t with w = (a, b, 0): columns for s, a, b (the w terms to first order)
+    tx, ty, tz = t_vo.T
+    zero = np.zeros_like(tx)
+    A = np.stack([np.stack([tx, ty, tz], 1),
+                  np.stack([zero, -tz, ty], 1),
+                  np.stack([tz, zero, -tx], 1)], axis=2).reshape(-1, 3)
+    (s, a, b), _, rank, _ = np.linalg.lstsq(A, t_gt.reshape(-1), rcond=None)
+    if rank < 3 or not s > 0.0:
+        msg = "VO's steps do not determine a frame offset (no forward motion estimated)"
+        raise EvaluationError(msg)
+    R = np.eye(4)
+    R[:3, :3] = so3_exp(np.array([a, b, 0.0]) / s)
+    fixed = np.einsum("ij,njk,lk->nil", R, est, R)
+    fixed[:, :3, 3] *= s
+    seg = kitti_segment_errors(fixed, gt, lengths_m, step)
+    return FrameOffset(1e3 * float(a / s), 1e3 * float(b / s), float(s), seg.t_err_pct)

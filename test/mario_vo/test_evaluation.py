@@ -10,6 +10,7 @@ from hypothesis import strategies as st
 from mario_vo.errors import EvaluationError
 from mario_vo.evaluation import (
     absolute_trajectory_error,
+    frame_offset,
     kitti_segment_errors,
     lengths_for,
     path_distances,
@@ -92,3 +93,44 @@ def test_umeyama_recovers_a_rigid_motion(w: list[float], t: list[float]) -> None
     np.testing.assert_allclose(R_est, R, atol=1e-8)
     np.testing.assert_allclose(t_est, t, atol=1e-8)
     assert s == 1.0
+
+
+def _winding(n: int = 120) -> np.ndarray:
+    """A 0.5 m-a-step drive that turns left and right and climbs a little (optical frame)."""
+    poses = [np.eye(4)]
+    for k in range(n - 1):
+        turn = make_transform(so3_exp(np.array([0.002 * np.cos(k / 9), 0.03 * np.sin(k / 15),
+                                                0.0])), np.array([0.02, -0.01, 0.5]))
+        poses.append(poses[-1] @ turn)
+    return np.array(poses)
+
+
+def test_frame_offset_recovers_a_misaligned_and_scaled_camera() -> None:
+    # VO run in a camera frame rotated 3 mrad in pitch and -2 mrad in yaw from the ground
+    # truth's, with a baseline 1 % short (every step 1 % short): est = R^T gt R, t / 1.01
+    gt = _winding()
+    R = np.eye(4)
+    R[:3, :3] = so3_exp(np.array([3e-3, -2e-3, 0.0]))
+    est = np.einsum("ji,njk,kl->nil", R, gt, R)
+    est[:, :3, 3] /= 1.01
+    raw = kitti_segment_errors(est, gt, (5, 10, 20), 1).t_err_pct
+    off = frame_offset(est, gt, (5, 10, 20), 1)
+    assert raw > 0.5
+    assert off.pitch_mrad == pytest.approx(3.0, abs=0.05)
+    assert off.yaw_mrad == pytest.approx(-2.0, abs=0.05)
+    assert off.scale == pytest.approx(1.01, abs=1e-4)
+    assert off.t_err_pct_without < 0.02 * raw
+
+
+def test_frame_offset_of_an_exact_estimate_is_none() -> None:
+    gt = _winding()
+    off = frame_offset(gt.copy(), gt, (5, 10), 1)
+    assert (off.pitch_mrad, off.yaw_mrad) == pytest.approx((0.0, 0.0), abs=1e-9)
+    assert off.scale == pytest.approx(1.0, abs=1e-12)
+    assert off.t_err_pct_without == pytest.approx(0.0, abs=1e-9)
+
+
+def test_frame_offset_of_an_estimate_that_never_moved_is_refused() -> None:
+    gt = _winding()
+    with pytest.raises(EvaluationError, match="frame offset"):
+        frame_offset(np.tile(np.eye(4), (len(gt), 1, 1)), gt, (5, 10), 1)
