@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import random
+import re
 import subprocess
 import sys
 import time
@@ -61,3 +62,21 @@ def ros_domain(monkeypatch: pytest.MonkeyPatch):
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     yield domain
     release_domain_id(domain)
+
+
+@pytest.fixture
+def dds_driver(ros_domain: int, request: pytest.FixtureRequest):
+    """(node, executor): the test's own rclpy node on ``ros_domain``, in a context of its own,
+    for talking to a node under test over real DDS; shut down after the test."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=ros_domain)
+    node = rclpy.create_node("driver_" + re.sub(r"\W", "_", request.node.name)[:50], context=ctx)
+    executor = SingleThreadedExecutor(context=ctx)
+    executor.add_node(node)
+    yield node, executor
+    executor.shutdown()
+    node.destroy_node()
+    rclpy.shutdown(context=ctx)

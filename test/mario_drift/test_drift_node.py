@@ -70,19 +70,14 @@ def _half_scale_model(path: Path) -> Path:
     return m.save(path)
 
 
-def test_node_scales_each_frame_before_chaining_over_dds(tmp_path, ros_domain):
-    import rclpy
+def test_node_scales_each_frame_before_chaining_over_dds(tmp_path, ros_domain, dds_driver):
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
     from nav_msgs.msg import Odometry
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
     log = tmp_path / "node.log"
     proc = _start(ros_domain, log, _half_scale_model(tmp_path / "m.json"))
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_domain)
-    node = rclpy.create_node("drift_test_driver", context=ctx)
-    ex = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    ex.add_node(node)
+    node, ex = dds_driver
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     try:
         odom_pub = node.create_publisher(Odometry, "/vo/odom", qos)
@@ -142,8 +137,6 @@ def test_node_scales_each_frame_before_chaining_over_dds(tmp_path, ros_domain):
         assert answers[3]["clipped"] == "true" and answers[3]["clipped_frames"] == "1"
         assert answers[4]["vo_failed"] == "true" and "ratio_xy" not in answers[4]
     finally:
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
         code = _stop(proc)
     assert code in (0, -2), log.read_text()
     assert json.loads((tmp_path / "m.json").read_text())["target"] == "increment"

@@ -51,8 +51,8 @@ def _stop(proc: subprocess.Popen) -> int:
     return proc.returncode
 
 
-def test_node_fuses_odometry_and_imu_over_dds(tmp_path: Path, ros_domain: int) -> None:
-    import rclpy
+def test_node_fuses_odometry_and_imu_over_dds(tmp_path: Path, ros_domain: int,
+                                               dds_driver) -> None:
     from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from geometry_msgs.msg import PoseWithCovarianceStamped
     from nav_msgs.msg import Odometry
@@ -61,11 +61,7 @@ def test_node_fuses_odometry_and_imu_over_dds(tmp_path: Path, ros_domain: int) -
 
     log = tmp_path / "node.log"
     proc = _start(_params(tmp_path), ros_domain, log)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_domain)
-    node = rclpy.create_node("fusion_test_driver", context=ctx)
-    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
+    node, executor = dds_driver
     try:
         odom_pub = node.create_publisher(Odometry, "/wheel/odom", 10)
         imu_pub = node.create_publisher(Imu, "/imu/data", qos_profile_sensor_data)
@@ -151,9 +147,6 @@ def test_node_fuses_odometry_and_imu_over_dds(tmp_path: Path, ros_domain: int) -
         assert "nan" in values.get("invalid", ""), values
         assert any(st.level == DiagnosticStatus.WARN for arr in diagnostics for st in arr.status)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
         rc = _stop(proc)
     text = log.read_text()
     assert rc == 0, text
@@ -174,7 +167,7 @@ def test_node_with_bad_configuration_says_why_and_exits_nonzero(tmp_path: Path,
 
 
 def test_node_runs_the_peers_yaml_unedited_on_sim_time(tmp_path: Path, ros_domain: int,
-                                                        shared_data: Path) -> None:
+                                                        shared_data: Path, dds_driver) -> None:
     """robot_localization's own bag-2 file (use_sim_time: true): /clock drives the output."""
     import rclpy
     from nav_msgs.msg import Odometry
@@ -190,11 +183,7 @@ def test_node_runs_the_peers_yaml_unedited_on_sim_time(tmp_path: Path, ros_domai
         [sys.executable, "-m", "mario_fusion.fusion_node", "--ros-args", "--params-file",
          str(params), "-r", "__node:=test_ekf_localization_node_bag2_ekf"],
         env=graph_env(ros_domain), stdout=log.open("w"), stderr=subprocess.STDOUT)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_domain)
-    node = rclpy.create_node("fusion_sim_driver", context=ctx)
-    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
+    node, executor = dds_driver
     try:
         clock_pub = node.create_publisher(Clock, "/clock", 10)
         odom_pub = node.create_publisher(Odometry, "/jackal_velocity_controller/odom", 10)
@@ -234,9 +223,6 @@ def test_node_runs_the_peers_yaml_unedited_on_sim_time(tmp_path: Path, ros_domai
         assert 1000.0 < stamp_s <= sim_t + 1e-6  # sim time, not wall time
         assert last.pose.pose.position.x == pytest.approx(stamp_s - 1000.05, abs=0.3)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
         rc = _stop(proc)
     text = log.read_text()
     assert rc == 0, text

@@ -173,15 +173,14 @@ def test_node_refuses_unknown_parameters(ros_domain: int) -> None:
 
 
 @pytest.mark.slow
-def test_node_in_lockstep_answers_every_fix_as_it_arrives(ros_domain: int, tmp_path: Path
-                                                          ) -> None:
+def test_node_in_lockstep_answers_every_fix_as_it_arrives(ros_domain: int, tmp_path: Path,
+                                                          dds_driver) -> None:
     """lockstep: each fix, used or not, is answered on navsat/status with its stamp, and a
     used one reaches odometry/gps at once (the timer is too slow to have published it)."""
     import subprocess
     import sys
     import time
 
-    import rclpy
     from diagnostic_msgs.msg import DiagnosticStatus
     from nav_msgs.msg import Odometry
     from rclpy.qos import qos_profile_sensor_data
@@ -195,11 +194,7 @@ def test_node_in_lockstep_answers_every_fix_as_it_arrives(ros_domain: int, tmp_p
          "-p", "lockstep:=true", "-p", "frequency:=0.01", "-p", "max_horizontal_std:=0.1",
          "-p", "wait_for_datum:=true", "-p", "datum:=[53.0, 8.0, 0.0]"],
         env=graph_env(ros_domain), stdout=log.open("w"), stderr=subprocess.STDOUT)
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx, domain_id=ros_domain)
-    node = rclpy.create_node("navsat_test_driver", context=ctx)
-    executor = rclpy.executors.SingleThreadedExecutor(context=ctx)
-    executor.add_node(node)
+    node, executor = dds_driver
     try:
         pub = node.create_publisher(NavSatFix, "/gps/fix", qos_profile_sensor_data)
         statuses: list[DiagnosticStatus] = []
@@ -231,9 +226,6 @@ def test_node_in_lockstep_answers_every_fix_as_it_arrives(ros_domain: int, tmp_p
         for _ in range(10):
             executor.spin_once(timeout_sec=0.05)
     finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=ctx)
         proc.send_signal(2)
         proc.wait(timeout=10)
     answers = [{kv.key: kv.value for kv in s.values} for s in statuses]
