@@ -262,10 +262,14 @@ DRIVES = (
 
 DATA = (
     Row("kitti", ("vo-eval", "../shared/data/kitti/KITTI_sequence_1"),
-        "KITTI t_err % / r_err deg/m (5-50 m segments), ATE aligned m",
+        "KITTI t_err % / r_err deg/m (5-50 m segments), ATE aligned m; t_err without the "
+        "constant pitch / scale offset vo-eval fits (a diagnostic, docs/vo.md)",
         lambda d: _join(_fmt(_get(d, "kitti.t_err_pct")),
                         _fmt(_get(d, "kitti.r_err_deg_per_m"), "", 3),
-                        _fmt(_get(d, "ate_rmse_aligned_m"), " m")),
+                        _fmt(_get(d, "ate_rmse_aligned_m"), " m"))
+        + "; " + _fmt(_get(d, "frame_offset.t_err_pct_without"), " %")
+        + " (pitch " + _fmt(_get(d, "frame_offset.pitch_mrad"), " mrad", 1) + ", scale "
+        + _fmt(_get(d, "frame_offset.scale"), "", 4) + ")",
         quick=("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--max-frames", "10")),
     Row("kitti_seeds", ("vo-eval", "../shared/data/kitti/KITTI_sequence_1", "--seeds", "5"),
         "the same over RANSAC seeds 0-4: t_err % / ATE aligned m, median [min, max]",
