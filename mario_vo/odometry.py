@@ -113,6 +113,16 @@ class _Reference:
 
 
 @dataclass
+class _Keyframe:
+    """The pair later pairs are matched against (keyframe_max_frames > 1), its pose C and how
+    many pairs have been matched against it."""
+
+    ref: _Reference
+    pose: Array
+    matched: int = 0
+
+
+@dataclass
 class StereoOdometry:
     """Stateful stereo VO (pure numpy/OpenCV): call ``process`` once per rectified pair."""
 
@@ -122,6 +132,7 @@ class StereoOdometry:
 
     def __post_init__(self) -> None:
         self._ref: _Reference | None = None
+        self._key: _Keyframe | None = None
         self._last_T: Array | None = None
         self._last_matches = 0
         self._rng = np.random.default_rng(self.params.seed)
@@ -146,11 +157,13 @@ class StereoOdometry:
     def reset(self) -> None:
         """Forget the reference pair (the next pair initialises); the pose is kept."""
         self._ref = None
+        self._key = None
         self._last_T = None
 
     def _fail(self, t0: float, reason: str, nl: int = 0, nr: int = 0, matches: int = 0
               ) -> FrameResult:
         self._last_T = None
+        self._key = None
         if self._window is not None:
             # the window restarts at this frame, anchored (fixed) at the unchanged pose
             self._window.reset(self._fid, invert_transform(self.pose))
@@ -307,8 +320,22 @@ class StereoOdometry:
             return self._fail(t0, "no previous pair (initialising)", len(fl), len(fr))
         scale = 2 if p.half_resolution else 1
         attempt = None
+        key = self._key
+        if key is None:   # after a failure or a reset: the previous pair
+            key = self._key = _Keyframe(ref, self.pose.copy())
+        keyed = None
+        if key.ref is not ref and self._last_T is not None:
+            # a keyframe further back: match it at the motion predicted since it; when that
+            # does not hold, the previous pair becomes the keyframe and is matched below
+            T_pred = self._last_T @ invert_transform(self.pose) @ key.pose
+            keyed = self._dense(key.ref, cur, T_pred)
+            if self._trustworthy(keyed):
+                attempt = keyed
+            else:
+                keyed = None
+                key = self._key = _Keyframe(ref, self.pose.copy())
         cv_attempt = None
-        if self._last_T is not None:
+        if attempt is None and self._last_T is not None:
             # constant-velocity prediction first; the sparse pass only when it does not hold
             cv_attempt = self._dense(ref, cur, self._last_T)
             if self._trustworthy(cv_attempt):
@@ -348,7 +375,13 @@ class StereoOdometry:
         n_in = int(est.inliers.sum())
         eps = reprojection_error(cam, est.T, X[est.inliers], uv_cl[est.inliers])
         T_k = est.T
-        if self._window is not None:
+        if keyed is not None:
+            # est.T is keyframe -> current: the pose comes from the keyframe's, and T_k is
+            # the increment from the previous pose to it
+            pose = chain_pose(key.pose, est.T)
+            T_k = invert_transform(pose) @ self.pose
+            self.pose = pose
+        elif self._window is not None:
             inl = est.inliers
             self._window.add_frame(self._fid, est.T, m.idx_pl[inl], m.idx_cl[inl],
                                    m.uv_pl[inl], m.uv_pr[inl], m.obs[inl])
@@ -360,7 +393,10 @@ class StereoOdometry:
             self.pose = invert_transform(W_k)
         else:
             self.pose = chain_pose(self.pose, T_k)
-        self._last_T = est.T
+        key.matched += 1
+        if key.matched >= p.keyframe_max_frames:
+            self._key = _Keyframe(cur, self.pose.copy())
+        self._last_T = T_k if keyed is not None else est.T
         self._last_matches = n
         return FrameResult(T_k, self.pose.copy(), est.covariance, n, n_in, 100.0 * n_in / n,
                            eps, (time.perf_counter() - t0) * 1e3, False, "", len(fl), len(fr))

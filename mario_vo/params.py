@@ -37,6 +37,10 @@ class VoParams:
     Windowed refinement (window.py): window_size (poses in the local bundle adjustment, 0 = off,
     else >= 3), window_iters (Levenberg-Marquardt iterations per frame), window_huber_px
     (Huber threshold on an observation's stereo residual norm).
+    Keyframes: keyframe_max_frames (1: libviso2's frame to frame, every pair is matched
+    against the one before it; N > 1: up to N pairs are matched against one keyframe pair,
+    falling back to the pair before whenever that match does not hold; odometry.py; not
+    combined with the window).
     """
 
     nms_n: int = 3
@@ -67,11 +71,12 @@ class VoParams:
     window_iters: int = 4
     window_huber_px: float = 1.0
     final_huber_px: float = 0.0
+    keyframe_max_frames: int = 1
 
     def __post_init__(self) -> None:
         positive_ints = ("nms_n", "match_binsize", "match_radius", "bucket_width",
                          "bucket_height", "max_features", "ransac_iters", "gn_iters",
-                         "sparse_ransac_iters", "ransac_gn_iters")
+                         "sparse_ransac_iters", "ransac_gn_iters", "keyframe_max_frames")
         for name in positive_ints:
             value = getattr(self, name)
             if not isinstance(value, int) or isinstance(value, bool) or value < 1:
@@ -81,6 +86,10 @@ class VoParams:
                                       or isinstance(self.window_size, bool)
                                       or self.window_size < 3):
             msg = f"window_size must be 0 (off) or an integer >= 3, got {self.window_size!r}"
+            raise VoParamsError(msg)
+        if self.keyframe_max_frames > 1 and self.window_size:
+            msg = ("keyframe_max_frames > 1 and window_size are not combined: the window "
+                   "refines consecutive pairs (set one of them back)")
             raise VoParamsError(msg)
         if not isinstance(self.window_iters, int) or self.window_iters < 1:
             msg = f"window_iters must be an integer >= 1, got {self.window_iters!r}"
