@@ -114,6 +114,17 @@ def invert_transform(T: Array) -> Array:
     return make_transform(R.T, -R.T @ T[:3, 3])
 
 
+def orthonormalize(T: Array) -> Array:
+    """(4, 4) T with its rotation replaced by the nearest rotation matrix (SVD). Products
+    that mix a pose with the inverse of another (invert_transform assumes R^-1 = R^T) feed
+    any rounding off SO(3) back into themselves; this stops it growing."""
+    U, _, Vt = np.linalg.svd(T[:3, :3])
+    R = U @ Vt
+    if np.linalg.det(R) < 0.0:
+        R = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
+    return make_transform(R, T[:3, 3])
+
+
 def chain_pose(C_prev: Array, T_k: Array) -> Array:
     """Eq 7.2: C_k = C_{k-1} T_k^-1 (camera pose in the world from the point-mapping increment)."""
     return C_prev @ invert_transform(T_k)

@@ -22,6 +22,7 @@ from mario_vo.features import Features, detect
 from mario_vo.geometry import (
     chain_pose,
     invert_transform,
+    orthonormalize,
     project_stereo,
     reprojection_error,
     triangulate,
@@ -327,7 +328,7 @@ class StereoOdometry:
         if key.ref is not ref and self._last_T is not None:
             # a keyframe further back: match it at the motion predicted since it; when that
             # does not hold, the previous pair becomes the keyframe and is matched below
-            T_pred = self._last_T @ invert_transform(self.pose) @ key.pose
+            T_pred = orthonormalize(self._last_T @ invert_transform(self.pose) @ key.pose)
             keyed = self._dense(key.ref, cur, T_pred)
             if self._trustworthy(keyed):
                 attempt = keyed
@@ -378,8 +379,10 @@ class StereoOdometry:
         if keyed is not None:
             # est.T is keyframe -> current: the pose comes from the keyframe's, and T_k is
             # the increment from the previous pose to it
-            pose = chain_pose(key.pose, est.T)
-            T_k = invert_transform(pose) @ self.pose
+            # (orthonormalised: these products would otherwise compound rounding off SO(3)
+            # from pair to pair, through the prediction, into metres within a few hundred)
+            pose = orthonormalize(chain_pose(key.pose, est.T))
+            T_k = orthonormalize(invert_transform(pose) @ self.pose)
             self.pose = pose
         elif self._window is not None:
             inl = est.inliers

@@ -108,3 +108,35 @@ def test_a_black_pair_fails_and_matching_restarts_from_the_next(
 def test_bad_keyframe_settings_are_refused(values: dict, text: str) -> None:
     with pytest.raises(VoParamsError, match=text):
         VoParams(**values)
+
+
+def test_keyframe_chaining_brings_a_pose_that_left_so3_back(renderer: CorridorRenderer) -> None:
+    """Poses chained through a keyframe mix a pose with another's inverse (R^T): rounding
+    off SO(3) fed back through the prediction grew to metres within ~500 twin pairs. A
+    start pose 1e-6 off SO(3) must come back to it, not stay or grow."""
+    from mario_vo.geometry import orthonormalize
+
+    pairs, _ = _slow_pairs(renderer, 6)
+    start = np.eye(4)
+    start[:3, :3] += 1e-6 * np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 2.0]])
+    vo = StereoOdometry(CAM, VoParams(keyframe_max_frames=4), pose=start.copy())
+    results = [vo.process(*p) for p in pairs]
+    keyed = results[2:5]          # pairs 2-4 were matched against pair 0's keyframe
+    for r in keyed:
+        R = r.pose[:3, :3]
+        assert np.abs(R @ R.T - np.eye(3)).max() < 1e-12
+        np.testing.assert_allclose(r.pose, orthonormalize(r.pose), atol=1e-12)
+        R_k = r.T_k[:3, :3]
+        assert np.abs(R_k @ R_k.T - np.eye(3)).max() < 1e-12
+
+
+def test_orthonormalize_keeps_a_rotation_and_mends_a_nearly_one() -> None:
+    from mario_vo.geometry import orthonormalize
+
+    T = make_transform(so3_exp(np.array([0.3, -0.2, 0.1])), np.array([1.0, 2.0, 3.0]))
+    np.testing.assert_allclose(orthonormalize(T), T, atol=1e-14)
+    bent = T.copy()
+    bent[:3, :3] *= 1.001
+    fixed = orthonormalize(bent)
+    np.testing.assert_allclose(fixed[:3, :3] @ fixed[:3, :3].T, np.eye(3), atol=1e-14)
+    np.testing.assert_allclose(fixed, T, atol=1e-12)
