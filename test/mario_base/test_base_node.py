@@ -128,7 +128,9 @@ def _start_graph(log_path: Path, extra_args: tuple[str, ...] = (),
     finally:
         proc.send_signal(signal.SIGINT)
         try:
-            proc.wait(timeout=10)
+            # a clean exit is the check, not its speed: Fast DDS's teardown took over 10 s
+            # once in CI with drives running beside it (the node was killed, exit -9)
+            proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
