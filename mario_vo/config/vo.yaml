@@ -30,6 +30,6 @@ stereo_vo:
     blank_std: 2.0
     black_mean: 8.0
     # MARIO extension (docs/vo.md, Keyframes): match up to N pairs against one keyframe;
-    # 1 = libviso2's frame to frame. 3 halves the twin's VO error at 0.5 m/s and 10 Hz;
-    # a fast vehicle (KITTI's 1.2 m between pairs) is better at 1
+    # 1 = libviso2's frame to frame. 3 halved the twin's VO error offline at 0.5 m/s and
+    # 10 Hz (through the graph one drive of two); KITTI's 1.2 m between pairs is better at 1
     keyframe_max_frames: 1
