@@ -18,15 +18,21 @@ SLOW = np.array([0.0, 0.0, 0.03])      # 3 cm forward per pair, as the twin's ro
 
 
 class _Recording(StereoOdometry):
-    """StereoOdometry that records which stored pair each dense match was made against."""
+    """StereoOdometry that records which stored pair each dense match was made against.
+
+    It keeps the stored pairs themselves, not their id(): a pair VO has let go of is freed,
+    and CPython hands its id to the next object, so two different pairs could share one."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        self.matched_against: list[int] = []
+        self.matched_against: list[object] = []
 
     def _dense(self, ref, cur, T_pred):
-        self.matched_against.append(id(ref))
+        self.matched_against.append(ref)
         return super()._dense(ref, cur, T_pred)
+
+    def distinct_references(self) -> int:
+        return len({id(r) for r in self.matched_against})
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +54,7 @@ def test_slow_pairs_are_matched_against_a_keyframe_and_the_pose_stays_one_chain(
     assert not any(r.failed for r in results[1:]), [r.reason for r in results]
     # fewer distinct stored pairs were matched than pairs processed: some pair was the
     # reference of more than one later pair
-    assert len(set(vo.matched_against)) < len(vo.matched_against)
+    assert vo.distinct_references() < len(vo.matched_against)
     for k in range(1, len(results)):
         # the increment published takes the previous published pose to this one
         np.testing.assert_allclose(chain_pose(results[k - 1].pose, results[k].T_k),
@@ -65,7 +71,7 @@ def test_off_every_pair_is_matched_against_the_one_before(renderer: CorridorRend
     vo = _Recording(CAM)
     for p in pairs:
         vo.process(*p)
-    assert len(set(vo.matched_against)) == len(vo.matched_against) == 4
+    assert vo.distinct_references() == len(vo.matched_against) == 4
 
 
 def test_a_keyframe_that_stops_matching_hands_over_to_the_previous_pair(
