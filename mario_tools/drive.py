@@ -307,6 +307,10 @@ def run(args: argparse.Namespace) -> int:
         while done is None and time.monotonic() < deadline:
             step = 15.0 if fault is None or fault.finished else 0.1  # a kill is due by sim time
             done = launcher.wait_any_required(timeout_s=min(step, deadline - time.monotonic()))
+            if done is None:  # any node that failed for good (no respawn) ends it now too:
+                # a twin that died at start-up once left a drive waiting out its whole limit
+                done = next(((k, c) for k, c in launcher.poll().items() if c not in (0, None)),
+                            None)
             if fault is not None and (line := fault.poll(launcher, monitor)):
                 progress(f"mario drive: {line}")
             if done is not None or time.monotonic() - said >= 15.0:

@@ -33,6 +33,9 @@ def _mario(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
     (["--camera", "vga", "--set", "vo.final_huber_px=-1"], "final_huber_px must be"),
     (["--camera", "vga", "--set", "vo.no_such_parameter=1"], "unknown VO parameters"),
     (["--set", "final_huber_px=0.5"], "NODE.PARAM=VALUE"),
+    # rclpy would refuse the integer for a double and the twin die at start-up
+    (["--camera", "vga", "--set", "twin.camera_latency_s=0"], "write 0.0"),
+    (["--camera", "vga", "--set", "twin.camera_latency_s=0.1"], "below one frame period"),
 ])
 def test_bad_drive_option_fails_at_once_naming_the_accepted_forms(argv, named, tmp_path):
     t0 = time.monotonic()
@@ -94,3 +97,29 @@ def test_a_node_that_dies_mid_drive_has_its_log_tail_printed(tmp_path):
     assert proc.returncode == 1
     assert f"last lines of {Path(logs) / 'route.log'}" in err
     assert "[route] " in err and "driving" in err  # the route's own log lines, quoted
+
+
+@pytest.mark.slow
+def test_a_twin_that_dies_ends_the_drive_at_once_not_at_its_limit(tmp_path):
+    """Only the route follower is a required node; a twin that died before the route began
+    once left a camera drive waiting out its whole wall-clock limit."""
+    logs = tmp_path / "logs"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:6x4",
+         "--log-dir", str(logs), "--no-report", "--json", "--timeout", "300"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and not (logs / "launch.json").exists():
+            time.sleep(0.2)
+        pid = json.loads((logs / "launch.json").read_text())["nodes"]["twin"]["pid"]
+        os.kill(pid, signal.SIGKILL)
+        killed = time.monotonic()
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 1
+    assert time.monotonic() - killed < 60, "the drive waited for its limit"
+    assert "node twin exited with code -9" in err
