@@ -24,6 +24,20 @@ from mario_sim.model_builder import ActuatorParams, build_mjcf, height_fields
 
 _CAMERA_ZNEAR_M = 0.05
 _CAMERA_ZFAR_M = 150.0
+_MAX_GEOM = 10000  # mujoco.Renderer's default scene size
+
+
+@dataclass(frozen=True)
+class StereoCapture:
+    """One instant of the stereo camera, ready to render elsewhere (:meth:`MarioPhysics.
+    capture_stereo`): sim time, both cameras' MuJoCo scenes, their (4, 4) world poses of the
+    optical frames and (linear m/s, angular rad/s) twists in them, left first."""
+
+    time_s: float
+    scenes: tuple[mujoco.MjvScene, mujoco.MjvScene]
+    poses_world: tuple[NDArray[np.float64], NDArray[np.float64]]
+    twists_optical: tuple[tuple[NDArray[np.float64], NDArray[np.float64]],
+                          tuple[NDArray[np.float64], NDArray[np.float64]]]
 
 
 @dataclass(frozen=True)
@@ -93,6 +107,7 @@ class MarioPhysics:
         m.vis.map.zfar = _CAMERA_ZFAR_M / m.stat.extent
         self._steer_target = np.zeros(4)
         self._renderer: mujoco.Renderer | None = None
+        self._scenes: tuple[mujoco.MjvScene, mujoco.MjvScene] | None = None
         mujoco.mj_forward(self.model, self.data)
         self._update_wheel_friction()
 
@@ -214,30 +229,41 @@ class MarioPhysics:
         return self._read("imu_quat")
 
     # --- cameras ---------------------------------------------------------------------------
-    def render_stereo(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
-        """Render the left and right rectified images (H, W, 3) uint8 RGB."""
+    def capture_stereo(self) -> StereoCapture:
+        """Take from this instant what rendering the pair needs: both cameras' scenes (MuJoCo's
+        ``mjv_updateScene``), poses and twists. Cheap, and it must run where the physics
+        does; :meth:`render_capture` may then run in another thread while the physics moves
+        on. The two scenes are reused: render a capture before taking the next."""
         if self.camera is None:
             msg = "this twin was built without a camera (camera preset 'off')"
             raise SimConfigError(msg)
-        if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.camera.height_px,
-                                             self.camera.width_px)
-        images = []
-        for side in ("left_camera", "right_camera"):
-            self._renderer.update_scene(self.data, camera=side)
-            images.append(self._renderer.render().copy())
-        return images[0], images[1]
+        if self._scenes is None:
+            self._scenes = (mujoco.MjvScene(self.model, maxgeom=_MAX_GEOM),
+                            mujoco.MjvScene(self.model, maxgeom=_MAX_GEOM))
+            self._scene_option = mujoco.MjvOption()
+        for scene, side in zip(self._scenes, ("left", "right"), strict=True):
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
+            cam.fixedcamid = self.model.camera(f"{side}_camera").id
+            mujoco.mjv_updateScene(self.model, self.data, self._scene_option, None, cam,
+                                   mujoco.mjtCatBit.mjCAT_ALL.value, scene)
+        return StereoCapture(self.time_s, self._scenes,
+                             (self.camera_pose_world("left"), self.camera_pose_world("right")),
+                             (self.camera_twist_optical("left"),
+                              self.camera_twist_optical("right")))
 
-    def render_stereo_depth(self) -> tuple[tuple[NDArray[np.uint8], NDArray[np.uint8]],
-                                           tuple[NDArray[np.float32], NDArray[np.float32]]]:
-        """Left and right images (H, W, 3) uint8 with their metric depth (H, W) m along the
-        optical axis, read from the same render (one pass per camera, as render_stereo)."""
-        if self.camera is None:
-            msg = "this twin was built without a camera (camera preset 'off')"
-            raise SimConfigError(msg)
+    def render_capture(self, capture: StereoCapture, depth: bool = False
+                       ) -> tuple[tuple[NDArray[np.uint8], NDArray[np.uint8]],
+                                  tuple[NDArray[np.float32], NDArray[np.float32]] | None]:
+        """The captured pair as (H, W, 3) uint8 RGB images and, with ``depth``, their metric
+        depth (H, W) m along the optical axis from the same render (one pass per camera).
+
+        The GL context lives in the thread that first calls this; call it (and
+        :meth:`close`) from that thread only."""
+        assert self.camera is not None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.camera.height_px,
-                                             self.camera.width_px)
+                                             self.camera.width_px, max_geom=_MAX_GEOM)
         r = self._renderer
         h, w = self.camera.height_px, self.camera.width_px
         extent = self.model.stat.extent
@@ -246,19 +272,30 @@ class MarioPhysics:
         # mujoco.Renderer's reverse-Z depth conversion (its depth mode renders a second time)
         c_coef = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
         d_coef = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
+        if r._gl_context:
+            r._gl_context.make_current()
         images, depths = [], []
-        for side in ("left_camera", "right_camera"):
-            r.update_scene(self.data, camera=side)
-            if r._gl_context:
-                r._gl_context.make_current()
+        for scene in capture.scenes:
             rgb = np.empty((h, w, 3), dtype=np.uint8)
-            depth = np.empty((h, w), dtype=np.float32)
-            mujoco.mjr_render(r._rect, r._scene, r._mjr_context)
-            mujoco.mjr_readPixels(rgb, depth, r._rect, r._mjr_context)
+            raw = np.empty((h, w), dtype=np.float32) if depth else None
+            mujoco.mjr_render(r._rect, scene, r._mjr_context)
+            mujoco.mjr_readPixels(rgb, raw, r._rect, r._mjr_context)
             images.append(np.flipud(rgb).copy())
-            depths.append(np.flipud(d_coef / (depth.astype(np.float64) + c_coef))
-                          .astype(np.float32))
-        return (images[0], images[1]), (depths[0], depths[1])
+            if raw is not None:
+                depths.append(np.flipud(d_coef / (raw.astype(np.float64) + c_coef))
+                              .astype(np.float32))
+        return (images[0], images[1]), ((depths[0], depths[1]) if depth else None)
+
+    def render_stereo(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        """Render the left and right rectified images (H, W, 3) uint8 RGB, now."""
+        return self.render_capture(self.capture_stereo())[0]
+
+    def render_stereo_depth(self) -> tuple[tuple[NDArray[np.uint8], NDArray[np.uint8]],
+                                           tuple[NDArray[np.float32], NDArray[np.float32]]]:
+        """Left and right images (H, W, 3) uint8 with their metric depth (H, W) m, now."""
+        images, depths = self.render_capture(self.capture_stereo(), depth=True)
+        assert depths is not None
+        return images, depths
 
     def camera_twist_optical(self, side: str) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Linear (3,) m/s and angular (3,) rad/s velocity of the ``left``/``right`` camera in

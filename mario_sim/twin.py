@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field, fields
 
 import cv2
@@ -25,7 +26,7 @@ from mario_sim.camera_model import StereoCameraModel, preset
 from mario_sim.errors import SimConfigError
 from mario_sim.gps_model import GpsReading, sky_view_receiver
 from mario_sim.model_builder import ActuatorParams
-from mario_sim.physics import BaseState, MarioPhysics
+from mario_sim.physics import BaseState, MarioPhysics, StereoCapture
 
 TICK_STEPS = 5  # physics steps per tick: 5 × 2 ms = 10 ms
 
@@ -55,6 +56,10 @@ class TwinParams:
     image_encoding: str = "mono8"          # mono8 | rgb8
     image_noise_std: float = 2.0           # grey levels, per pixel
     render_msaa_samples: int = 4           # antialiasing of the rendered pairs (0: none, faster)
+    #: capture to publication of a stereo pair, s (below one frame period). 0: the pair is
+    #: rendered and out in the tick it is taken; > 0: rendered in a worker thread while the
+    #: physics runs on, out in the first tick that much later, stamped with its capture
+    camera_latency_s: float = 0.0
     command_timeout_s: float = 0.5         # motor controllers' own watchdog
     quantise_encoders: bool = True
     gyro_noise_rad_s: float = sm.ImuNoise.gyro_noise_rad_s
@@ -94,6 +99,11 @@ class TwinParams:
                 raise SimConfigError(msg)
         if self.render_msaa_samples not in (0, 2, 4, 8):
             msg = f"render_msaa_samples must be 0, 2, 4 or 8, got {self.render_msaa_samples}"
+            raise SimConfigError(msg)
+        if not 0 <= self.camera_latency_s < 1.0 / self.camera_rate_hz:
+            msg = (f"camera_latency_s must be in [0, {1.0 / self.camera_rate_hz:g}) s (below "
+                   f"one frame period, so one pair is in flight at most), got "
+                   f"{self.camera_latency_s}")
             raise SimConfigError(msg)
         if self.real_time_factor < 0:
             msg = f"real_time_factor must be >= 0 (0 = unpaced), got {self.real_time_factor}"
@@ -170,6 +180,7 @@ class TickOutput:
     gps: tuple[float, float, float] | None = None
     gps_reading: GpsReading | None = None  # with gps_model sky_view: the fix's quality
     stereo: tuple[NDArray[np.uint8], NDArray[np.uint8]] | None = None
+    stereo_time_s: float | None = None  # the pair's capture (time_s unless camera_latency_s)
     notes: list[str] = field(default_factory=list)
 
 
@@ -185,6 +196,15 @@ class _Schedule:
             self.next_s += self.period * max(1, math.floor((t_s - self.next_s) / self.period) + 1)
             return True
         return False
+
+
+@dataclass
+class _PairInFlight:
+    """A stereo pair captured at ``capture_s``, rendering in the worker, out at ``release_s``."""
+
+    capture_s: float
+    release_s: float
+    future: Future
 
 
 class Twin:
@@ -235,6 +255,9 @@ class Twin:
         self._stopped_by_watchdog = False
         self._imu_last_s = 0.0
         self._axle_z = description.describe().axle_height_m
+        #: camera_latency_s > 0: the one thread that owns the GL context and renders pairs
+        self._render_worker: ThreadPoolExecutor | None = None
+        self._in_flight_pair: _PairInFlight | None = None
 
     @property
     def tick_s(self) -> float:
@@ -297,8 +320,21 @@ class Twin:
         elif s["gps"].due(t):
             out.gps = sm.gps_measure(self.physics.base_state().position_m, self.gps_noise,
                                      self.datum, self._gps_rng)
+        pair = self._in_flight_pair
+        if pair is not None and t + 1e-9 >= pair.release_s:
+            # the release tick waits for the render: when it is out never depends on how fast
+            out.stereo, out.stereo_time_s = pair.future.result(), pair.capture_s
+            self._in_flight_pair = None
         if "camera" in s and s["camera"].due(t):
-            out.stereo = self._stereo_pair()
+            capture = self.physics.capture_stereo()
+            latency = self.params.camera_latency_s
+            if latency <= 0:
+                out.stereo, out.stereo_time_s = self._stereo_pair(capture), t
+            else:
+                if self._render_worker is None:
+                    self._render_worker = ThreadPoolExecutor(1, thread_name_prefix="twin-render")
+                self._in_flight_pair = _PairInFlight(
+                    t, t + latency, self._render_worker.submit(self._stereo_pair, capture))
         return out
 
     def ground_truth(self) -> BaseState:
@@ -344,14 +380,16 @@ class Twin:
         #: last frame's effect figures (exposure gain, sun scale, blur streak px), for reports
         self.camera_state: dict[str, float] = {}
 
-    def _stereo_with_effects(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    def _stereo_with_effects(self, capture: StereoCapture
+                             ) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
         """Shade, light along the route, lagging auto-exposure, motion blur and noise."""
         c, cam = self.conditions, self.camera
         assert cam is not None
-        images, depths = self.physics.render_stereo_depth()
+        images, depths = self.physics.render_capture(capture, depth=True)
+        assert depths is not None
         x, y = self._rays
         raws, rads = [], []
-        pose_left = self.physics.camera_pose_world("left")
+        pose_left = capture.poses_world[0]
         sun = fx.light_scale(pose_left[:2, 3], c.light_variation, c.light_variation_wavelength_m,
                              self._light_phase)
         for side, img, depth in zip(("left", "right"), images, depths, strict=True):
@@ -359,7 +397,7 @@ class Twin:
                    else img).astype(np.float32)
             light = np.full(depth.shape, sun, dtype=np.float32)
             if self._shade is not None:
-                pose = pose_left if side == "left" else self.physics.camera_pose_world(side)
+                pose = pose_left if side == "left" else capture.poses_world[1]
                 shade, z_world = self._shade.on_pixels(depth, x, y, pose)
                 # below the canopies only (their bottoms at 0.6-1.2 m; their own undersides are
                 # dark from MuJoCo's shading): fade the shade out over that band
@@ -376,7 +414,7 @@ class Twin:
         for side, rad, depth in zip(("left", "right"), rads, depths, strict=True):
             img = rad * gain
             if c.exposure_time_s > 0:
-                v_cam, w_cam = self.physics.camera_twist_optical(side)
+                v_cam, w_cam = capture.twists_optical[0 if side == "left" else 1]
                 du, dv = fx.image_flow_px_s(depth, x, y, cam.f_px, v_cam, w_cam)
                 du, dv = du * c.exposure_time_s, dv * c.exposure_time_s
                 streak = max(streak, float(np.percentile(np.hypot(du, dv), 95)))
@@ -388,10 +426,11 @@ class Twin:
         self.camera_state = {"exposure_gain": gain, "sun_scale": sun, "blur_px_p95": streak}
         return out[0], out[1]
 
-    def _stereo_pair(self) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+    def _stereo_pair(self, capture: StereoCapture) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
+        """The published pair from a capture (runs in the render worker with a latency)."""
         if self._effects:
-            return self._stereo_with_effects()
-        left, right = self.physics.render_stereo()
+            return self._stereo_with_effects(capture)
+        (left, right), _ = self.physics.render_capture(capture)
         images = []
         for img in (left, right):
             if self.params.image_encoding == "mono8":
@@ -402,5 +441,13 @@ class Twin:
         return images[0], images[1]
 
     def close(self) -> None:
-        """Release rendering resources."""
-        self.physics.close()
+        """Release rendering resources (in the render worker's thread, which owns them)."""
+        worker, self._render_worker = self._render_worker, None
+        if worker is None:
+            self.physics.close()
+            return
+        if self._in_flight_pair is not None:
+            self._in_flight_pair.future.exception()  # let it finish; its pair is not wanted
+            self._in_flight_pair = None
+        worker.submit(self.physics.close).result()
+        worker.shutdown()

@@ -195,11 +195,12 @@ class TwinNode(Node):
                                                       p.gps_horizontal_noise_m,
                                                       p.gps_vertical_noise_m, out.gps_reading))
         if out.stereo is not None and self.twin.camera is not None:
+            stamp = out.stereo_time_s if out.stereo_time_s is not None else t  # its capture
             for side, image in zip(("left", "right"), out.stereo, strict=True):
                 frame = f"{side}_camera_optical_frame"
                 self._pub_info[side].publish(conv.camera_info_msg(
-                    self.twin.camera, t, frame, right=side == "right"))
-                self._pub_img[side].publish(conv.image_to_msg(image, t, frame))
+                    self.twin.camera, stamp, frame, right=side == "right"))
+                self._pub_img[side].publish(conv.image_to_msg(image, stamp, frame))
             if self.save_frame_path and t >= self.save_frame_at_s:
                 self._save_frame(out.stereo)
         # /clock last: a node whose timer fires on this tick has the tick's samples already
@@ -227,14 +228,18 @@ class TwinNode(Node):
         """Lockstep, lead 0: wait for the answers to this tick's samples (wheel odometry to
         /joint_states, VO's quality report to the stereo pair) before /clock, so that a
         node whose timer fires on the tick (fusion) has them whatever the scheduling."""
+        def unanswered(topic: str) -> bool:  # answers carry the stamp of what they answer
+            field = _ANSWERS[topic]
+            stamp = out.stereo_time_s if field == "stereo" else out.time_s
+            return self.last_heard_s[topic] < stamp - 1e-6
+
         due = [topic for topic, lead in self.lockstep_leads.items()
                if lead <= 0 and self.last_heard_s[topic] is not None
-               and getattr(out, _ANSWERS[topic]) is not None
-               and self.last_heard_s[topic] < out.time_s - 1e-6]
+               and getattr(out, _ANSWERS[topic]) is not None and unanswered(topic)]
         deadline = time.monotonic() + self.lockstep_max_wait_s
         while due and rclpy.ok() and time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.005)
-            due = [t for t in due if self.last_heard_s[t] < out.time_s - 1e-6]
+            due = [t for t in due if unanswered(t)]
         for topic in due:
             self.lapse(topic)
 
