@@ -20,6 +20,7 @@
     image_encoding: mono8   # mono8 | rgb8
     image_noise_std: 2.0
     render_msaa_samples: 4  # 0 | 2 | 4 | 8: antialiasing; 0 renders ~2x faster on software GL
+    camera_latency_s: 0.0   # capture to publication; > 0 renders in a worker thread (docs/sim.md)
     command_timeout_s: 0.5  # the motor controllers' own watchdog
     # IMU (eqs 4.1-4.2, 9-DOF Razor): white noise per sample, Gauss-Markov bias sigma and tau
     gyro_noise_rad_s: 0.004
