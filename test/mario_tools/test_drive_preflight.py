@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
@@ -73,28 +74,38 @@ def test_preflight_runs_vo_own_parameter_validation():
     assert "inlier_threshold_px" in problems[0]
 
 
-@pytest.mark.slow
-def test_a_node_that_dies_mid_drive_has_its_log_tail_printed(tmp_path):
-    logs = tmp_path / "logs"
+def _kill_during_drive(logs: Path, node: str, ready: Callable[[], bool], timeout_s: str
+                       ) -> tuple[int, str, float]:
+    """Start a drive, SIGKILL ``node`` (our own child) once ``ready()``; the drive's exit
+    code, its stderr, and the wall seconds from the kill to its end."""
     proc = subprocess.Popen(
         [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:6x4",
-         "--log-dir", str(logs), "--no-report", "--json", "--timeout", "120"],
+         "--log-dir", str(logs), "--no-report", "--json", "--timeout", timeout_s],
         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 90
-        route_log = logs / "route.log"
-        while time.monotonic() < deadline and "driving" not in (
-                route_log.read_text() if route_log.exists() else ""):
-            time.sleep(0.5)
-        assert "driving" in route_log.read_text(), "the route never started"
-        pid = json.loads((logs / "launch.json").read_text())["nodes"]["route"]["pid"]
-        os.kill(pid, signal.SIGKILL)  # our own child: the drive's route follower
+        while time.monotonic() < deadline and not ready():
+            time.sleep(0.2)
+        assert ready(), f"{node} never got ready to be killed"
+        pid = json.loads((logs / "launch.json").read_text())["nodes"][node]["pid"]
+        os.kill(pid, signal.SIGKILL)
+        killed = time.monotonic()
         _, err = proc.communicate(timeout=120)
     finally:
         if proc.poll() is None:
             proc.kill()
             proc.communicate()
-    assert proc.returncode == 1
+    return proc.returncode, err, time.monotonic() - killed
+
+
+@pytest.mark.slow
+def test_a_node_that_dies_mid_drive_has_its_log_tail_printed(tmp_path):
+    logs = tmp_path / "logs"
+    route_log = logs / "route.log"
+    code, err, _ = _kill_during_drive(
+        logs, "route", lambda: "driving" in (route_log.read_text() if route_log.exists()
+                                             else ""), "120")
+    assert code == 1
     assert f"last lines of {Path(logs) / 'route.log'}" in err
     assert "[route] " in err and "driving" in err  # the route's own log lines, quoted
 
@@ -104,22 +115,7 @@ def test_a_twin_that_dies_ends_the_drive_at_once_not_at_its_limit(tmp_path):
     """Only the route follower is a required node; a twin that died before the route began
     once left a camera drive waiting out its whole wall-clock limit."""
     logs = tmp_path / "logs"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "mario_tools.cli", "drive", "--route", "rectangle:6x4",
-         "--log-dir", str(logs), "--no-report", "--json", "--timeout", "300"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        deadline = time.monotonic() + 90
-        while time.monotonic() < deadline and not (logs / "launch.json").exists():
-            time.sleep(0.2)
-        pid = json.loads((logs / "launch.json").read_text())["nodes"]["twin"]["pid"]
-        os.kill(pid, signal.SIGKILL)
-        killed = time.monotonic()
-        _, err = proc.communicate(timeout=120)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.communicate()
-    assert proc.returncode == 1
-    assert time.monotonic() - killed < 60, "the drive waited for its limit"
+    code, err, after_s = _kill_during_drive(logs, "twin", (logs / "launch.json").exists, "300")
+    assert code == 1
+    assert after_s < 60, "the drive waited for its limit"
     assert "node twin exited with code -9" in err
