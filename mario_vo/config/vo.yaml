@@ -31,5 +31,7 @@ stereo_vo:
     black_mean: 8.0
     # MARIO extension (docs/vo.md, Keyframes): match up to N pairs against one keyframe;
     # 1 = libviso2's frame to frame. 3 halved the twin's VO error offline at 0.5 m/s and
-    # 10 Hz (through the graph one drive of two); KITTI's 1.2 m between pairs is better at 1
+    # 10 Hz (through the graph one drive of two); KITTI's 1.2 m between pairs is better at 1.
+    # With max_features: 8 as well it fell 1.9-2.9x on four twin drives (and 5x on one
+    # through the graph); the switch waits for the README's camera rows to be re-measured
     keyframe_max_frames: 1
