@@ -197,6 +197,16 @@ DRIVES = (
                   f"{_fmt(_get(d, 'vo.err_3d_pct'), '', 3)}; "
                   f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
         "issue 12 floor: 0.7 × 0.20 / 0.86 % = 0.14 / 0.60 %", quick=None),
+    Row("rectangle_25x15_vga_keyframes_mf8", ("drive", "--route", "rectangle:25x15", "--speed",
+                                              "0.25", "--camera", "vga", "--set",
+                                              "vo.keyframe_max_frames=3", "--set",
+                                              "vo.max_features=8", "--no-report"),
+        "the same with keyframes and 8 matches per bucket (opt-in, docs/vo.md, *Keyframes*): "
+        "VO 2-D / 3-D drift; SVO+WO+IMU 2-D, %",
+        lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'), '', 3)} / "
+                  f"{_fmt(_get(d, 'vo.err_3d_pct'), '', 3)}; "
+                  f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
+        "issue 12 floor: 0.7 × 0.20 / 0.86 % = 0.14 / 0.60 %", quick=None),
     Row("hd720_6x4", ("drive", "--route", "rectangle:6x4", "--camera", "hd720", "--no-report"),
         "HD720 through the graph: VO frames / pairs rendered; real-time factor; VO 2-D drift",
         _hd720, "issue 12 floor: every pair, real-time factor ≥ 0.5", quick=None),
