@@ -32,6 +32,6 @@ stereo_vo:
     # MARIO extension (docs/vo.md, Keyframes): match up to N pairs against one keyframe;
     # 1 = libviso2's frame to frame. 3 halved the twin's VO error offline at 0.5 m/s and
     # 10 Hz (through the graph one drive of two); KITTI's 1.2 m between pairs is better at 1.
-    # With max_features: 8 as well it fell 1.9-2.9x on four twin drives (and 5x on one
-    # through the graph); the switch waits for the README's camera rows to be re-measured
+    # With max_features: 8 as well it fell 1.9-2.9x offline on four twin drives (through
+    # the graph 0.23 -> 0.19 % on one); the switch waits for the camera rows' re-measurement
     keyframe_max_frames: 1
