@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import re
 import shutil
 import tempfile
 import threading
@@ -355,6 +356,12 @@ def run(args: argparse.Namespace) -> int:
     result["conditions"] = {"preset": args.conditions, "seed": args.seed}
     if fault is not None:
         result["fault"] = fault.figures()
+    # a lapse puts wall-clock timing back in the loop: say so, and keep the twin's log
+    lapses = result["lockstep_lapses"] = lockstep_lapses(launcher.log_path("twin"))
+    if lapses:
+        progress(f"mario drive: lockstep lapsed {lapses} (the twin waited "
+                 f"{overrides['twin.lockstep_max_wait_s']:g} s wall for them): this drive's "
+                 f"figures may not repeat for its seed; logs kept in {log_dir}")
     if args.gps != "perfect":
         from mario_tools.gps_metrics import drive_gps_figures
 
@@ -375,9 +382,27 @@ def run(args: argparse.Namespace) -> int:
         sink.append(result)
     else:
         emit(result, args.json, _human)
-    if not args.log_dir and code == 0:
+    if not args.log_dir and code == 0 and not lapses:
         shutil.rmtree(log_dir, ignore_errors=True)
     return code
+
+
+_LAPSE_LINE = re.compile(r"lockstep: (\S+) silent for [0-9.]+ s wall")
+
+
+def lockstep_lapses(twin_log: Path) -> dict[str, int]:
+    """How often each lockstep stream lapsed, from the twin's log ("lockstep: TOPIC silent
+    for ... s wall"): after a lapse the twin no longer waits for that stream until it is
+    heard again, so the drive's timing, and perhaps its figures, depended on the machine's
+    load (docs/sim.md). Empty when the log is missing or none lapsed."""
+    try:
+        text = twin_log.read_text(errors="replace")
+    except OSError:
+        return {}
+    lapses: dict[str, int] = {}
+    for topic in _LAPSE_LINE.findall(text):
+        lapses[topic] = lapses.get(topic, 0) + 1
+    return lapses
 
 
 def run_repeated(args: argparse.Namespace) -> int:

@@ -14,6 +14,7 @@ from geometry_msgs.msg import Twist
 
 from mario_sim.errors import SimConfigError
 from mario_sim.twin_node import lockstep_waiting_for, parse_lockstep_topics
+from mario_tools.drive import lockstep_lapses
 from mario_tools.ros_env import free_domain_id, graph_env, release_domain_id
 
 LEADS = {"/joint_commands": 0.04, "/cmd_vel": 0.12}
@@ -76,6 +77,9 @@ def test_a_stream_that_keeps_lapsing_stops_the_twin_loudly(tmp_path):
     text = log.read_text()
     assert code == 3, text[-2000:]
     assert "/cmd_vel lapsed 3 times" in text
+    # what `mario drive` reads back from the twin's log into its JSON (lockstep_lapses)
+    assert lockstep_lapses(log) == {"/cmd_vel": 3}
+    assert lockstep_lapses(tmp_path / "no_such.log") == {}
 
 
 def test_a_start_gate_that_runs_out_says_what_it_still_waited_for(tmp_path):
