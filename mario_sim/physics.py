@@ -108,6 +108,7 @@ class MarioPhysics:
         self._steer_target = np.zeros(4)
         self._renderer: mujoco.Renderer | None = None
         self._scenes: tuple[mujoco.MjvScene, mujoco.MjvScene] | None = None
+        self._scene_option = mujoco.MjvOption()
         mujoco.mj_forward(self.model, self.data)
         self._update_wheel_friction()
 
@@ -240,7 +241,6 @@ class MarioPhysics:
         if self._scenes is None:
             self._scenes = (mujoco.MjvScene(self.model, maxgeom=_MAX_GEOM),
                             mujoco.MjvScene(self.model, maxgeom=_MAX_GEOM))
-            self._scene_option = mujoco.MjvOption()
         for scene, side in zip(self._scenes, ("left", "right"), strict=True):
             cam = mujoco.MjvCamera()
             cam.type = mujoco.mjtCamera.mjCAMERA_FIXED

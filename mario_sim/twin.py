@@ -329,12 +329,13 @@ class Twin:
             capture = self.physics.capture_stereo()
             latency = self.params.camera_latency_s
             if latency <= 0:
-                out.stereo, out.stereo_time_s = self._stereo_pair(capture), t
+                out.stereo, out.stereo_time_s = self._stereo_pair(capture), capture.time_s
             else:
                 if self._render_worker is None:
                     self._render_worker = ThreadPoolExecutor(1, thread_name_prefix="twin-render")
                 self._in_flight_pair = _PairInFlight(
-                    t, t + latency, self._render_worker.submit(self._stereo_pair, capture))
+                    capture.time_s, capture.time_s + latency,
+                    self._render_worker.submit(self._stereo_pair, capture))
         return out
 
     def ground_truth(self) -> BaseState:
