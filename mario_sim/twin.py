@@ -31,6 +31,29 @@ from mario_sim.physics import BaseState, MarioPhysics, StereoCapture
 TICK_STEPS = 5  # physics steps per tick: 5 × 2 ms = 10 ms
 
 
+def _coerce(name: str, value: object, default: object) -> object:
+    """A parameter value in its field's type: YAML's ``0`` for a float field is 0.0.
+
+    The node declares its parameters with dynamic typing, so this is where a wrong type is
+    refused, naming the field, instead of rclpy refusing an integer for a double.
+    """
+    is_int = isinstance(value, int) and not isinstance(value, bool)
+    if isinstance(default, bool):
+        ok = isinstance(value, bool)
+    elif isinstance(default, int):
+        ok = is_int or (isinstance(value, float) and value.is_integer())
+        value = int(value) if ok else value  # type: ignore[call-overload]
+    elif isinstance(default, float):
+        ok = is_int or isinstance(value, float)
+        value = float(value) if ok else value  # type: ignore[arg-type]
+    else:
+        ok = isinstance(value, type(default))
+    if not ok:
+        msg = f"twin parameter {name} must be a {type(default).__name__}, got {value!r}"
+        raise SimConfigError(msg)
+    return value
+
+
 @dataclass(frozen=True)
 class TwinParams:
     """Everything the twin node reads from its parameters (names are the ROS parameter names)."""
@@ -126,7 +149,9 @@ class TwinParams:
             msg = (f"unknown twin parameters {unknown}; known: {sorted(known)} and the "
                    f"conditions fields {sorted(cnd.CONDITION_FIELDS)}")
             raise SimConfigError(msg)
-        return cls(**rest, condition_overrides=overrides)  # type: ignore[arg-type]
+        defaults = {f.name: f.default for f in fields(cls) if f.name in rest}
+        typed = {k: _coerce(k, v, defaults[k]) for k, v in rest.items()}
+        return cls(**typed, condition_overrides=overrides)  # type: ignore[arg-type]
 
     def field_conditions(self) -> cnd.Conditions:
         """The conditions preset with this twin's overrides."""

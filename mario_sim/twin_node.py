@@ -18,6 +18,7 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Twist, TwistStamped
 from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.event_handler import PublisherEventCallbacks, SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -46,11 +47,13 @@ class TwinNode(Node):
         super().__init__("mario_twin", start_parameter_services=False)
         defaults = TwinParams()
         names = [f.name for f in fields(TwinParams) if f.name != "condition_overrides"]
+        # dynamic typing: a YAML 0 for a double is taken (TwinParams.from_mapping types it)
+        dyn = ParameterDescriptor(dynamic_typing=True)
         for name in names:
-            self.declare_parameter(name, getattr(defaults, name))
+            self.declare_parameter(name, getattr(defaults, name), dyn)
         for name in CONDITION_FIELDS:  # NaN: the preset's value
-            self.declare_parameter(name, float("nan"))
-        self.declare_parameter("wait_for_commands_s", 0.0)
+            self.declare_parameter(name, float("nan"), dyn)
+        self.declare_parameter("wait_for_commands_s", 0.0, dyn)
         # with wait_for_commands_s: also hold until this many nodes listen to ground truth
         # (a drive's route follower and its recorder), so nobody misses the start
         self.declare_parameter("wait_for_listeners", 0)
@@ -58,14 +61,14 @@ class TwinNode(Node):
         self.declare_parameter("wait_for_subscribers", [""])
         self.declare_parameter("lockstep", False)
         self.declare_parameter("lockstep_topics", ["/joint_commands:0.04"])
-        self.declare_parameter("lockstep_max_wait_s", 2.0)
+        self.declare_parameter("lockstep_max_wait_s", 2.0, dyn)
         # a stream that lapses (silent past lockstep_max_wait_s) more than this many times,
         # with fewer than 100 answers between lapses, stops the twin with an error instead of
         # crawling on (0: never)
         self.declare_parameter("lockstep_max_lapses", 0)
         # one stereo pair written as a PNG (left | right) once sim time passes save_frame_at_s
         self.declare_parameter("save_frame_path", "")
-        self.declare_parameter("save_frame_at_s", 5.0)
+        self.declare_parameter("save_frame_at_s", 5.0, dyn)
         values = {n: self.get_parameter(n).value for n in (*names, *CONDITION_FIELDS)}
         self.params = TwinParams.from_mapping(values)
         self.wait_for_commands_s = float(self.get_parameter("wait_for_commands_s").value)

@@ -25,12 +25,6 @@ def check_twin(params: Mapping[str, Any]) -> str | None:
     from mario_sim.twin import TwinParams
 
     values = {k: v for k, v in params.items() if k not in _TWIN_NODE_ONLY}
-    defaults = TwinParams()
-    for name, value in values.items():  # rclpy refuses an integer for a double parameter
-        if (isinstance(getattr(defaults, name, None), float) and isinstance(value, int)
-                and not isinstance(value, bool)):
-            return (f"twin parameter {name}: {value!r} is an integer and the twin declares "
-                    f"a double; write {float(value)!r}")
     try:
         TwinParams.from_mapping(values)
     except (SimConfigError, TypeError, ValueError) as err:

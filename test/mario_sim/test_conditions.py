@@ -252,3 +252,16 @@ def test_ideal_ground_is_terrain_params_defaults_and_names_match() -> None:
     assert terrain_names <= set(cnd.CONDITION_FIELDS)
     assert cnd.Conditions().terrain() == TerrainParams()
     assert cnd.resolve("field").terrain().bump_rms_m == cnd.PRESET_CHANGES["field"]["bump_rms_m"]
+
+
+def test_twin_parameters_take_yaml_integers_for_floats_and_refuse_wrong_types():
+    """The node declares with dynamic typing; from_mapping gives each value its field's type."""
+    p = TwinParams.from_mapping({"camera_latency_s": 0, "real_time_factor": 1, "seed": 3.0,
+                                 "quantise_encoders": False, "world": "orchard"})
+    assert isinstance(p.camera_latency_s, float) and p.camera_latency_s == 0.0
+    assert isinstance(p.real_time_factor, float) and p.real_time_factor == 1.0
+    assert isinstance(p.seed, int) and p.seed == 3
+    for name, bad in (("seed", 2.5), ("seed", "3"), ("camera_latency_s", "0"),
+                      ("camera_latency_s", True), ("quantise_encoders", 1), ("world", 3)):
+        with pytest.raises(SimConfigError, match=f"twin parameter {name} must be a"):
+            TwinParams.from_mapping({name: bad})

@@ -32,8 +32,10 @@ class Graph:
     def __init__(self, domain: int, tmp_path) -> None:
         env = graph_env(domain)
         self.procs = []
+        # real_time_factor:=1 is an integer for a double, as YAML reads `1`: the twin
+        # declares with dynamic typing and takes it as 1.0 (strictly typed, rclpy refused it)
         for module, params in (
-                ("mario_sim.twin_node", ["-p", "world:=flat", "-p", "real_time_factor:=1.0",
+                ("mario_sim.twin_node", ["-p", "world:=flat", "-p", "real_time_factor:=1",
                                          "-p", "lockstep:=true",
                                          "-p", "wait_for_commands_s:=20.0"]),
                 ("mario_base.base_node", ["-p", "use_sim_time:=true"])):

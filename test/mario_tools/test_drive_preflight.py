@@ -34,8 +34,8 @@ def _mario(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
     (["--camera", "vga", "--set", "vo.final_huber_px=-1"], "final_huber_px must be"),
     (["--camera", "vga", "--set", "vo.no_such_parameter=1"], "unknown VO parameters"),
     (["--set", "final_huber_px=0.5"], "NODE.PARAM=VALUE"),
-    # rclpy would refuse the integer for a double and the twin die at start-up
-    (["--camera", "vga", "--set", "twin.camera_latency_s=0"], "write 0.0"),
+    (["--camera", "vga", "--set", "twin.camera_latency_s=fast"],
+     "camera_latency_s must be a float"),
     (["--camera", "vga", "--set", "twin.camera_latency_s=0.1"], "below one frame period"),
 ])
 def test_bad_drive_option_fails_at_once_naming_the_accepted_forms(argv, named, tmp_path):
