@@ -17,7 +17,7 @@ nodes:
   route:  {node: route, required: true, enabled: false}   # exits 0 when the route is done
   joy:    {node: joy, name: joy_node, params_file: mario_teleop/config/teleop.yaml, respawn: true, respawn_delay_s: 2.0, enabled: false}  # a pad may come and go
   teleop: {node: teleop, name: teleop_twist_joy_node, params_file: mario_teleop/config/teleop.yaml, enabled: false}
-  vo:     {node: vo, enabled: false, respawn: true, respawn_delay_s: 1.0}  # back after a crash
+  vo:     {node: vo, params_file: mario_vo/config/vo.yaml, enabled: false, respawn: true, respawn_delay_s: 1.0}  # the robot's VO settings; back after a crash
   fusion: {node: fusion, params_file: mario_fusion/config/wo_imu.yaml, enabled: false}  # thesis case C
   navsat: {node: navsat, params_file: mario_fusion/config/navsat.yaml, remappings: {imu: /imu/data}, enabled: false}  # /gps/fix -> /odometry/gps
   drift:  {node: drift}   # /vo/odom + /vo/quality -> /vo/odom_corrected (shipped default model)

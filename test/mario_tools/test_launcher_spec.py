@@ -294,6 +294,12 @@ def test_sim_graph_parameter_files_are_shipped():
     base = spec.node("base").parameter_yaml()["/**"]["ros__parameters"]
     assert base["wheel_radius_m"] == 0.0825  # interfaces.md, from mario_base/config/base.yaml
     assert spec.node("fusion").params["use_sim_time"] is True
+    # the twin's VO runs the robot's settings (deploy/robot_jetson.yaml's file), not the
+    # library's defaults: what differs between the two is the robot's choice
+    robot_vo = yaml.safe_load((lm.PACKAGE_ROOT / "mario_vo" / "config" / "vo.yaml").read_text())
+    sim_vo = spec.node("vo").parameter_yaml()["/**"]["ros__parameters"]
+    for name, value in robot_vo["stereo_vo"]["ros__parameters"].items():
+        assert sim_vo[name] == value, name
 
 
 def test_parameter_text_is_ros_yaml_with_inline_lists():
