@@ -188,21 +188,13 @@ DRIVES = (
                         _fmt(_get(d, "vo_ms_per_frame.median"), " ms", 1)),
         "issue 12 floor: real-time factor ≥ 1.5", quick=None, runs_as="rectangle_25x15_vga",
         field_variant=True),
-    Row("rectangle_25x15_vga_keyframes", ("drive", "--route", "rectangle:25x15", "--speed",
-                                          "0.25", "--camera", "vga", "--set",
-                                          "vo.keyframe_max_frames=3", "--no-report"),
-        "the same with opt-in VO keyframes, N = 3 (docs/vo.md, *Keyframes*): VO 2-D / 3-D "
-        "drift; SVO+WO+IMU 2-D, %",
-        lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'), '', 3)} / "
-                  f"{_fmt(_get(d, 'vo.err_3d_pct'), '', 3)}; "
-                  f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
-        "issue 12 floor: 0.7 × 0.20 / 0.86 % = 0.14 / 0.60 %", quick=None),
-    Row("rectangle_25x15_vga_keyframes_mf8", ("drive", "--route", "rectangle:25x15", "--speed",
-                                              "0.25", "--camera", "vga", "--set",
-                                              "vo.keyframe_max_frames=3", "--set",
-                                              "vo.max_features=8", "--no-report"),
-        "the same with keyframes and 8 matches per bucket (opt-in, docs/vo.md, *Keyframes*): "
-        "VO 2-D / 3-D drift; SVO+WO+IMU 2-D, %",
+    Row("rectangle_25x15_vga_f2f", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
+                                    "--camera", "vga", "--set", "vo.keyframe_max_frames=1",
+                                    "--set", "vo.max_features=2", "--fusion", "svo_wo_imu_rl",
+                                    "--no-report"),
+        "the same with the camera defaults until 24 Dec: VO frame to frame, 2 matches per "
+        "bucket (libviso2's), robot_localization's fusion only (docs/vo.md, *Keyframes*): VO "
+        "2-D / 3-D drift; SVO+WO+IMU 2-D, %",
         lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'), '', 3)} / "
                   f"{_fmt(_get(d, 'vo.err_3d_pct'), '', 3)}; "
                   f"{_fmt(_get(d, 'fused.err_2d_pct'))}",

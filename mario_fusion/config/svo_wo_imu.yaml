@@ -1,6 +1,10 @@
-# Thesis Table 8.1, case (D) SVO + WO + IMU: VO x, y, z; WO x, y; IMU roll, pitch, yaw.
-# For the thesis's best row (SVO_ANFIS-Filtered + WO + IMU) point odom0 at the smoothed,
-# corrected VO (/vo/odom_filtered, from svo_filtered.yaml).
+# Thesis Table 8.1, case (D) SVO + WO + IMU: VO x, y, z; WO x, y; IMU roll, pitch, yaw, with
+# wo_imu.yaml's heading filter (heading_bias, a MARIO extension; docs/fusion.md, *Two
+# hypotheses about the wheels*): the heading from the AHRS and the yaw rates of VO, the wheels
+# and the gyro, each with its error state, and two hypotheses about the wheels, biased or not.
+# svo_wo_imu_rl.yaml is the same without it (robot_localization's parameters only), as this
+# file shipped until 24 Dec. For the thesis's best row (SVO_ANFIS-Filtered + WO + IMU) point
+# odom0 at the smoothed, corrected VO (/vo/odom_filtered, from svo_filtered.yaml).
 # mario_fusion ekf_filter_node parameters (robot_localization names; see docs/fusion.md).
 /**:
   ros__parameters:
@@ -42,3 +46,24 @@
     imu0_queue_size: 10
     imu0_remove_gravitational_acceleration: true
     imu0_relative: true         # the first AHRS yaw is the zero, as in wo_imu.yaml
+    # The AHRS yaw (imu0, fused relative) gets a Gauss-Markov error state; VO's, the wheels'
+    # and the gyro's yaw rates each a bias state. AHRS and gyro: their specifications
+    # (mario_sim/sensor_models.py ImuNoise: AHRS wander 0.015 rad, tau 120 s, white 6 mrad;
+    # gyro 4 mrad/s white, bias 2 mrad/s over 300 s, walk 2 sigma^2 / tau). VO: its rate at
+    # the variance each frame states (about 4 mrad/s; rate_noise is only a floor, and a failed
+    # frame states 1 (rad/s)^2); VO has no rate bias of its own, so a small one (0.5 mrad/s).
+    # The wheels and the second hypothesis: as in wo_imu.yaml.
+    heading_bias:
+      heading_source: imu0
+      bias_sigma: 0.015
+      bias_tau: 120.0
+      noise: 0.006
+      yaw_acceleration_noise: 1.0
+      rate_sources: [odom0, odom1, imu0]
+      rate_noise: [0.001, 0.011, 0.004]
+      rate_bias_walk: [1.0e-8, 1.0e-7, 2.7e-8]
+      rate_bias_sigma: [0.0005, 0.003, 0.002]
+      rate_turn_noise: [0.0, 0.006, 0.0]
+      exact_rate_source: odom1
+      exact_rate_noise: 0.002
+      min_probability: 1.0e-30

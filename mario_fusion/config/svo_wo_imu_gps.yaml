@@ -1,4 +1,5 @@
-# SVO + WO + IMU + GPS: thesis Table 8.1 case (D) with the RTK-GPS of thesis 8.4.
+# SVO + WO + IMU + GPS: thesis Table 8.1 case (D) with the RTK-GPS of thesis 8.4, on
+# svo_wo_imu_rl.yaml (no heading filter: with GPS it made the row ends worse, docs/fusion.md).
 # For the thesis's best row (SVO_ANFIS-Filtered + WO + IMU) point odom0 at the smoothed,
 # corrected VO (/vo/odom_filtered, from svo_filtered.yaml).
 # mario_fusion ekf_filter_node parameters (robot_localization names; see docs/fusion.md).

@@ -1,4 +1,4 @@
-# Thesis Table 8.1, case (D) SVO + WO + IMU (svo_wo_imu.yaml) with the heading filter's bias
+# Thesis Table 8.1, case (D) SVO + WO + IMU (svo_wo_imu_rl.yaml) with the heading filter's bias
 # states (heading_bias, a MARIO extension; docs/fusion.md, *A heading filter with bias states*):
 # the heading from the AHRS, VO's yaw rate and the gyro's, each with its error state. Opt-in:
 # `mario drive --camera vga --fusion svo_wo_imu_heading_bias`.

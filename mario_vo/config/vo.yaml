@@ -1,4 +1,8 @@
-# stereo_vo node (mario_vo.vo_node). libviso2 names and defaults; see docs/vo.md.
+# stereo_vo node (mario_vo.vo_node): the robot's VO (the Jetson's, and the twin's in `mario
+# launch sim` and `mario drive`). libviso2's names and defaults, but for two settings that
+# belong to this robot (slow for its 10 Hz camera) and not to the method: max_features and
+# keyframe_max_frames below. `mario vo-eval` (KITTI) runs the library's, libviso2's, defaults.
+# See docs/vo.md.
 stereo_vo:
   ros__parameters:
     # left camera_link in base_link: [x, y, z, roll, pitch, yaw] (m, rad), camera_link x forward;
@@ -20,7 +24,8 @@ stereo_vo:
     min_disparity_px: 0.5
     bucket_width: 50
     bucket_height: 50
-    max_features: 2
+    # libviso2: 2 per bucket. 8 take the RANSAC draw out of the result (docs/vo.md, Keyframes)
+    max_features: 8
     ransac_iters: 200
     inlier_threshold_px: 2.0
     gn_iters: 12
@@ -30,8 +35,7 @@ stereo_vo:
     blank_std: 2.0
     black_mean: 8.0
     # MARIO extension (docs/vo.md, Keyframes): match up to N pairs against one keyframe;
-    # 1 = libviso2's frame to frame. 3 halved the twin's VO error offline at 0.5 m/s and
-    # 10 Hz (through the graph one drive of two); KITTI's 1.2 m between pairs is better at 1.
-    # With max_features: 8 as well it fell 1.9-2.9x offline on four twin drives (through
-    # the graph 0.23 -> 0.19 % on one); the switch waits for the camera rows' re-measurement
-    keyframe_max_frames: 1
+    # 1 = libviso2's frame to frame. With 8 per bucket, on five seeds of orchard-loop:20x3
+    # through the graph VO's 2-D drift fell on every seed, median 0.35 -> 0.10 %; offline
+    # 1.9-2.9x on four twin drives. KITTI's 1.2 m between pairs is better at 1.
+    keyframe_max_frames: 3

@@ -119,6 +119,9 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
     ("svo_wo_imu.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
                          "odom1": ("/wheel/odom", ["x", "y"]),
                          "imu0": ("/imu/data", ["roll", "pitch", "yaw"])}),
+    ("svo_wo_imu_rl.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
+                            "odom1": ("/wheel/odom", ["x", "y"]),
+                            "imu0": ("/imu/data", ["roll", "pitch", "yaw"])}),
     ("svo_filtered.yaml", {"odom0": ("/vo/odom_corrected",
                                      ["x", "y", "z", "roll", "pitch", "yaw"])}),
 ])
@@ -140,13 +143,13 @@ def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
 
 @pytest.mark.parametrize(("name", "exact"), [
     ("wo_imu.yaml", "odom0"), ("wo_imu_gps.yaml", "odom0"), ("wo_imu_rl.yaml", None),
-    ("wo_imu_heading_bias.yaml", None), ("svo_wo_imu_heading_models.yaml", "odom1"),
-    ("svo_wo_imu.yaml", None),
+    ("wo_imu_heading_bias.yaml", None), ("svo_wo_imu.yaml", "odom1"),
+    ("svo_wo_imu_rl.yaml", None), ("svo_wo_imu_gps.yaml", None),
 ])
 def test_which_files_weigh_two_hypotheses_about_the_wheels(name: str, exact: str | None) -> None:
-    """The shipped WO + IMU files run the heading filter's bank on the wheels (docs/fusion.md,
-    *Two hypotheses about the wheels*); the robot_localization-only file and the camera
-    default do not."""
+    """The shipped WO + IMU and SVO + WO + IMU files run the heading filter's bank on the
+    wheels (docs/fusion.md, *Two hypotheses about the wheels*); the robot_localization-only
+    files and the camera file with GPS do not (with GPS it is worse: docs/fusion.md)."""
     cfg = parse_params(load_params_file(CONFIG_DIR / name))
     hb = cfg.heading_bias
     assert (hb.exact_rate_source if hb is not None else None) == exact
