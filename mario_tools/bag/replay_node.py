@@ -230,15 +230,18 @@ def pipeline_entries(names: Sequence[str]) -> list[tuple[str, str, str | None]]:
 
 
 def with_default_configs(names: Sequence[str], bag_topics: set[str]) -> list[str]:
-    """A bare ``fusion`` gets the configuration a drive would use: SVO + WO + IMU when the
-    bag has the stereo pair (and VO runs) or VO odometry, WO + IMU otherwise."""
+    """Bare names get the configuration a drive would use: ``vo`` the robot's
+    ``mario_vo/config/vo.yaml``; ``fusion`` SVO + WO + IMU when the bag has the stereo pair
+    (and VO runs) or VO odometry, WO + IMU otherwise."""
     from mario_tools.drive import default_fusion_config, fusion_config_path
+    from mario_tools.launcher import PACKAGE_ROOT
 
     bare = [n.strip() for n in names]
     vo = "vo" in bare or "/vo/odom" in bag_topics
     stereo = vo and ("/vo/odom" in bag_topics or "/stereo/left/image_rect" in bag_topics)
-    cfg = fusion_config_path(default_fusion_config(stereo))
-    return [f"fusion={cfg}" if n == "fusion" else n for n in bare]
+    defaults = {"fusion": fusion_config_path(default_fusion_config(stereo)),
+                "vo": PACKAGE_ROOT / "mario_vo" / "config" / "vo.yaml"}
+    return [f"{n}={defaults[n]}" if n in defaults else n for n in bare]
 
 
 class Pipeline:

@@ -1,4 +1,4 @@
-"""`mario replay --pipeline vo,fusion` gives fusion the drive's default set-up; a fusion node
+"""`mario replay --pipeline vo,fusion` gives VO and fusion the drive's default set-up; a fusion node
 with nothing to fuse refuses to start instead of publishing a filter of nothing."""
 
 from __future__ import annotations
@@ -18,8 +18,10 @@ _CONFIG = Path(__file__).resolve().parents[2] / "mario_fusion" / "config"
 
 def test_a_bare_fusion_gets_svo_wo_imu_with_stereo_and_wo_imu_without():
     stereo = {"/stereo/left/image_rect", "/stereo/right/image_rect", "/wheel/odom", "/imu/data"}
+    # a bare vo runs the robot's settings, as the drive's VO does (not the library's)
+    vo_yaml = _CONFIG.parents[1] / "mario_vo" / "config" / "vo.yaml"
     assert with_default_configs(["vo", "fusion"], stereo) == [
-        "vo", f"fusion={_CONFIG / 'svo_wo_imu.yaml'}"]
+        f"vo={vo_yaml}", f"fusion={_CONFIG / 'svo_wo_imu.yaml'}"]
     assert with_default_configs(["fusion"], {"/wheel/odom", "/imu/data"}) == [
         f"fusion={_CONFIG / 'wo_imu.yaml'}"]
     # stereo in the bag but no VO run and none recorded: nothing would publish /vo/odom
