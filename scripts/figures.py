@@ -405,6 +405,18 @@ def _options_changed(before: tuple[str, ...], after: tuple[str, ...]) -> str:
                     if a.startswith("--") and not b.startswith("--") and (a, b) not in pairs)
 
 
+#: when the camera drives' defaults last changed (docs/vo.md, *Keyframes*; docs/fusion.md,
+#: *With the camera, since 24 Dec*): a camera cell measured before it says so
+CAMERA_DEFAULTS_SINCE = "2026-12-24 02:00 UTC"
+
+
+def _older_camera_defaults(argv: tuple[str, ...], date_utc: str) -> bool:
+    """A drive with the camera on the default VO and fusion, measured before they changed."""
+    pinned = "vo.keyframe_max_frames=1" in argv  # the old settings, spelled out
+    return ("drive" in argv and "--camera" in argv and not pinned
+            and date_utc < CAMERA_DEFAULTS_SINCE)  # "YYYY-MM-DD HH:MM UTC" sorts as text
+
+
 def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
     """A row's figure from its saved run, or what to run to measure it."""
     path = out / "runs" / f"{row.stem}.json"
@@ -412,6 +424,8 @@ def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
         return f"not measured in this run (`scripts/figures.py --row {row.stem}`)", None
     saved = json.loads(path.read_text())
     value = row.read(saved["result"])
+    if _older_camera_defaults(row.argv, saved["machine"]["date_utc"]):
+        value += f" ({saved['machine']['date_utc'][:10]}, before the 24 Dec camera defaults)"
     return value, {"command": saved["command"], "figure": row.figure, "value": value,
                    "wall_s": saved["wall_s"], "load_before": saved["load_before"],
                    "date_utc": saved["machine"]["date_utc"]}

@@ -61,3 +61,33 @@ def test_table_has_a_field_column_and_says_what_was_not_measured(tmp_path):
     assert "not measured in this run (`scripts/figures.py --row orchard_vga_field`) " \
            "(`--repeat 3`)" in text
     assert set(figs) == {"rectangle_25x15", "rectangle_25x15_field"}
+
+
+def test_a_camera_cell_measured_before_the_camera_defaults_changed_says_so(tmp_path):
+    figures = _figures()
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    result = {"vo": {"err_2d_pct": 0.3, "err_3d_pct": 0.5}, "fused": {"err_2d_pct": 0.2}}
+    for stem, date in (("rectangle_25x15_vga", "2026-12-22 14:35 UTC"),
+                       ("rectangle_25x15_vga_field", "2026-12-24 03:00 UTC"),
+                       ("rectangle_25x15_vga_f2f", "2026-12-22 14:35 UTC"),
+                       ("rectangle_25x15", "2026-12-16 18:15 UTC")):
+        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
+                 "machine": {"date_utc": date},
+                 "result": {**result, "wheel_odom": {"err_2d_pct": 0.6}}}
+        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    text, _ = figures.table(tmp_path, quick=False, sections=["drives"])
+    lines = text.splitlines()
+
+    def row(start: str) -> str:
+        return next(line for line in lines if line.startswith(f"| `mario {start}` "))
+
+    old = row("drive --route rectangle:25x15 --speed 0.25 --camera vga")
+    assert old.count("before the 24 Dec camera defaults") == 1  # the ideal cell, not the field
+    assert "(2026-12-22, before the 24 Dec camera defaults)" in old
+    # the old settings spelled out, and a drive without the camera, are not marked
+    mark = "before the 24 Dec camera defaults"
+    assert mark not in row("drive --route rectangle:25x15 --speed 0.25 --camera vga --set "
+                           "vo.keyframe_max_frames=1 --set vo.max_features=2 --fusion "
+                           "svo_wo_imu_rl")
+    assert mark not in row("drive --route rectangle:25x15 --speed 0.25")
