@@ -72,6 +72,7 @@ class BaseControllerNode(Node):
 
         self._state = ControllerState.initial()
         self._seeded = False
+        self._steered = False  # a moving command has been sent: the servos follow our angles
         self._twist = np.zeros(3)
         self._cmd_received_s: float | None = None
         self._deferred = False  # lockstep: a /cmd_vel waits for its tick's /clock
@@ -145,10 +146,17 @@ class BaseControllerNode(Node):
         self._measured_steer = reading.steer_rad
         self._measured_at_s = self._now_s()
         if not self._seeded:  # start from where the wheels are, not from straight ahead
-            self._state = ControllerState.initial(
-                np.clip(reading.steer_rad, -self.params.steer_limit_rad,
-                        self.params.steer_limit_rad))
             self._seeded = True
+            if self._steered:
+                # the servos are already on their way to the angles sent; jumping the command
+                # to where they are now would step it past the steering rate limit
+                self.get_logger().warning(
+                    "first /joint_states arrived after motion was commanded: keeping the "
+                    "commanded steering angles, not the measured ones")
+            else:
+                self._state = ControllerState.initial(
+                    np.clip(reading.steer_rad, -self.params.steer_limit_rad,
+                            self.params.steer_limit_rad))
         twist = self._odom.update(reading.stamp_s, reading.steer_rad, reading.wheel_angle_rad)
         if twist is None:
             return  # a repeated or older stamp (replay restart): re-anchored, no motion
@@ -169,6 +177,7 @@ class BaseControllerNode(Node):
                                    "speeds zero, steering held")
         self._last_status = status
         twist = self._twist if status is CommandStatus.OK else np.zeros(3)
+        self._steered = self._steered or bool(np.any(twist != 0.0))
         dt = p.control_period_s if self._last_tick_s is None else now - self._last_tick_s
         dt = min(max(dt, 0.0), 5.0 * p.control_period_s)
         self._last_tick_s = now

@@ -342,3 +342,46 @@ def test_a_new_cmd_vel_is_answered_at_once_only_with_command_on_cmd_vel(tmp_path
     finally:
         with contextlib.suppress(StopIteration):
             next(gen)
+
+
+def test_a_late_first_joint_state_does_not_step_the_steering_past_its_rate_limit(tmp_path):
+    """The base starts from the measured steering angles, but only before it has sent a
+    moving command: a first /joint_states that arrives mid-turn (discovery late under load)
+    must not jump the command from where the servos were told to go back to where they
+    are, which is a step far beyond the servos' 6.3 rad/s."""
+    gen = _start_graph(tmp_path / "node.log", ("-p", "use_sim_time:=true"), clock_s=50.0)
+    peer = next(gen)
+    try:
+        time.sleep(0.3)
+        with peer.lock:
+            sim_t = max(peer.command_stamps)
+            n_before = len(peer.commands)
+
+        def tick(joints: bool) -> None:
+            nonlocal sim_t
+            sim_t += 0.02
+            if joints:  # the wheels reported straight ahead: far from the turn's ±45°
+                peer.joints.publish(conv.joint_state_to_ros(conv.JointReading(
+                    sim_t, np.zeros(4), np.zeros(4), np.zeros(4), np.zeros(4))))
+            peer.clock.publish(Clock(clock=conv.time_to_stamp(sim_t)))
+            time.sleep(0.02)
+            peer.cmd.publish(conv.twist_to_ros((0.0, 0.0, 0.5)))  # spin in place
+            time.sleep(0.05)
+
+        for _ in range(12):  # 0.24 s at 6.3 rad/s: the steering reaches the spin's angles
+            tick(joints=False)
+        for _ in range(8):
+            tick(joints=True)
+        with peer.lock:
+            steer = np.array([c[1] for c in peer.commands[n_before:]])
+            stamps = np.array(peer.command_stamps[n_before:])
+        assert np.abs(steer).max() > 0.7, "the spin never turned the wheels"
+        dt = np.diff(stamps)
+        step = np.abs(np.diff(steer, axis=0)).max(axis=1)
+        assert np.all(step <= 6.3085 * np.maximum(dt, 0.0) + 1e-9), \
+            f"steering stepped {step.max():.3f} rad in one command"
+    finally:
+        with contextlib.suppress(StopIteration):
+            next(gen)
+    assert "first /joint_states arrived after motion was commanded" in \
+        (tmp_path / "node.log").read_text()

@@ -109,7 +109,8 @@ def test_icr_sweep_with_and_without_singularity_avoidance():
     assert on["min_measured_wheel_speed_rad_s"] > off["min_measured_wheel_speed_rad_s"]
     for result in (with_avoidance, without):
         assert result["tracking"]["wz_pct"] < 10.0
-        assert result["singularity"]["max_sent_steer_rate_rad_s"] <= 6.31  # the rate limit
+        assert result["singularity"]["max_sent_steer_rate_rad_s"] <= 6.31, \
+            result["singularity"]  # the rate limit (a late first /joint_states broke it once)
     if on["max_measured_steer_rate_rad_s"] >= 6.3 + 0.3:  # seen at 10-11 rad/s after the merge
         pytest.xfail(f"servo rate measured from /joint_states "
                      f"{on['max_measured_steer_rate_rad_s']:.1f} rad/s > 6.6: an open finding "
