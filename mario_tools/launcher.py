@@ -4,7 +4,8 @@ A launch description (YAML, schema in docs/launch.md) lists the graph's nodes; t
 :class:`Launcher` writes one ROS 2 parameter file per node, starts each node as
 ``python -m MODULE --ros-args --params-file FILE`` in a process group of its own, writes its
 stdout and stderr into ``LOG_DIR/<key>.log``, respawns nodes that ask for it, reports a
-required node's exit, and shuts everything down with SIGINT, then SIGTERM, then SIGKILL.
+required node's exit, and shuts everything down with SIGINT, then SIGTERM, then SIGABRT
+(Python's fault handler writes the stuck node's stacks to its log), then SIGKILL.
 Every child also gets ``PR_SET_PDEATHSIG`` (SIGKILL), so no node outlives a launcher that was
 itself killed. This module never imports rclpy: the launcher only starts processes.
 
@@ -49,6 +50,8 @@ LAUNCH_FILES_DIR = Path(__file__).resolve().with_name("launch_files")
 
 _DEFAULT_GRACE_S = 5.0
 _DEFAULT_TERM_GRACE_S = 2.0
+#: seconds a node has to write its stacks after SIGABRT before SIGKILL
+_ABORT_GRACE_S = 1.0
 _DEFAULT_RESPAWN_DELAY_S = 1.0
 _POLL_PERIOD_S = 0.05
 _DISCOVERY = {"localhost": "LOCALHOST", "subnet": "SUBNET", "off": "OFF",
@@ -692,7 +695,8 @@ class Launcher:
 
     def shutdown(self, grace_s: float = _DEFAULT_GRACE_S,
                  term_grace_s: float = _DEFAULT_TERM_GRACE_S) -> dict[str, int]:
-        """Stop every node: SIGINT, SIGTERM after ``grace_s``, SIGKILL ``term_grace_s`` later.
+        """Stop every node: SIGINT, SIGTERM after ``grace_s``, SIGABRT ``term_grace_s`` later
+        (the node's Python stacks go to its log: where it was stuck), SIGKILL after that.
 
         Signals go to each node's process group, so whatever a node started stops too.
         Returns each node's exit code. Safe to call more than once.
@@ -702,7 +706,7 @@ class Launcher:
             self._release_domain()
             return {}
         steps = ((signal.SIGINT, grace_s), (signal.SIGTERM, term_grace_s),
-                 (signal.SIGKILL, 5.0))
+                 (signal.SIGABRT, _ABORT_GRACE_S), (signal.SIGKILL, 5.0))
         for signum, budget in steps:
             running = [c for c in self._children.values()
                        if c.proc is not None and c.proc.poll() is None]

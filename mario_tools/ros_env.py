@@ -81,6 +81,9 @@ def graph_env(domain_id: int, discovery: str = "LOCALHOST",
         env["FASTRTPS_DEFAULT_PROFILES_FILE"] = str(LARGE_DATA_PROFILE)  # the user's wins
     env.setdefault("MUJOCO_GL", "egl")
     env["PYTHONUNBUFFERED"] = "1"
+    # a node that crashes in C (GL, DDS) or is sent SIGABRT writes every thread's Python
+    # stack to its log first: how a node that will not stop shows where it is stuck
+    env.setdefault("PYTHONFAULTHANDLER", "1")
     return env
 
 

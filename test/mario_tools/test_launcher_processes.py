@@ -93,7 +93,9 @@ def test_parameters_reach_an_rclpy_node_and_sigint_stops_it_cleanly(tmp_path, ro
     assert_all_gone([pid])
 
 
-def test_children_ignoring_sigint_are_terminated_then_killed_within_grace(tmp_path):
+def test_children_ignoring_sigint_are_terminated_then_aborted_within_grace(tmp_path):
+    """SIGINT, then SIGTERM, then SIGABRT: a node deaf to both first signals is aborted, and
+    Python's fault handler leaves its stack in its log (where a stuck node was stuck)."""
     spec = _spec_for(tmp_path, {
         "no_int": {"args": ["stubborn", "--grandchild"]},
         "no_int_no_term": {"args": ["stubborn", "--ignore-term"]},
@@ -108,8 +110,10 @@ def test_children_ignoring_sigint_are_terminated_then_killed_within_grace(tmp_pa
         began = time.monotonic()
         codes = launcher.shutdown(grace_s=0.5, term_grace_s=0.5)
         took_s = time.monotonic() - began
-    assert codes == {"no_int": -signal.SIGTERM, "no_int_no_term": -signal.SIGKILL}
-    assert 1.0 <= took_s < 4.0  # both grace periods ran out, then SIGKILL was immediate
+    assert codes == {"no_int": -signal.SIGTERM, "no_int_no_term": -signal.SIGABRT}
+    assert 1.0 <= took_s < 4.0  # both grace periods ran out, then SIGABRT was immediate
+    log = launcher.log_path("no_int_no_term").read_text()
+    assert "Fatal Python error: Aborted" in log and "launcher_child.py" in log, log[-2000:]
     assert_all_gone([*pids, grandchild])
 
 
