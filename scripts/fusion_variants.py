@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 
 import numpy as np
 import yaml
@@ -31,10 +32,12 @@ from mario_fusion.offline import run_filter
 from mario_tools.drive import fusion_config_path
 from mario_tools.drive_metrics import estimate_drift
 from mario_tools.evaluate import (
+    gps_fixes_from_bag,
     trajectories_from_bag,
     trajectory_from_states,
     wheel_odometry_over_bag,
 )
+from mario_tools.gps_metrics import gps_figures
 from mario_tools.metrics import Trajectory, path_length_m
 
 
@@ -42,6 +45,15 @@ def _rmse(gt: Trajectory, est: Trajectory) -> tuple[float, float]:
     """(2-D, 3-D) average drift of ``est`` against ground truth (eq 6.6, as drives report), m."""
     d = estimate_drift(gt, est, path_length_m(gt.xyz))
     return round(d["rmse_2d_m"], 4), round(d["rmse_3d_m"], 4)
+
+
+def _gps_summary(figures: dict) -> dict:
+    """Issue 13's GPS figures, rounded: worst 2-D error, row ends, RTK handover, largest step."""
+    ends = figures.get("row_ends", {})
+    return {"max_m": round(figures["gps"].get("fused_max_error_m") or math.nan, 3),
+            "row_ends_m": [round(p["error_m"], 3) for p in ends.get("per_row_end", [])],
+            "max_rtk_m": round(ends.get("max_rtk_error_m") or math.nan, 3),
+            "largest_step_m": round(figures["gps"].get("largest_step_jump_m") or math.nan, 3)}
 
 
 def _scaled(record: AnyMeasurement, k: float) -> AnyMeasurement:
@@ -96,6 +108,9 @@ def main() -> int:
     p.add_argument("--at-stamps", action="store_true",
                    help="replay at the header stamps, as the lockstep drive's node saw them, "
                         "not at the bag's receive times (a bag recorded under load lags)")
+    p.add_argument("--row-length-m", type=float, default=None,
+                   help="orchard alleys' length: add the GPS figures (max error, row ends, "
+                        "largest step) of the offline track, from the bag's /gps/fix")
     p.add_argument("--base-set", dest="base_sets", action="append", default=[],
                    metavar="NAME=VALUE",
                    help="re-run the base's wheel odometry with this BaseParams value")
@@ -125,7 +140,16 @@ def main() -> int:
         if a.at_stamps:
             records = at_stamps(records)
         t_s, states, _ = run_filter(config, records)
-        row["offline"] = _rmse(gt, trajectory_from_states(t_s, states))
+        offline = trajectory_from_states(t_s, states)
+        row["offline"] = _rmse(gt, offline)
+        if a.row_length_m is not None:
+            fixes = gps_fixes_from_bag(bag)
+            row["offline_gps"] = _gps_summary(gps_figures(
+                fixes, gt, offline, float(gt.t_s[0]), float(gt.t_s[-1]), a.row_length_m))
+            if "fused" in est:
+                row["fused_gps"] = _gps_summary(gps_figures(
+                    fixes, gt, est["fused"], float(gt.t_s[0]), float(gt.t_s[-1]),
+                    a.row_length_m))
         print(json.dumps(row), flush=True)
     return 0
 
