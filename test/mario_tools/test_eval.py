@@ -137,3 +137,26 @@ def test_write_report_reusable_with_extra_plot(tmp_path: Path) -> None:
     assert "![speed](speed.png)" in (tmp_path / "r" / "report.md").read_text()
     back = report.read_tum(tmp_path / "r" / "fused.tum")
     np.testing.assert_allclose(back.xyz, est.xyz, atol=1e-9)
+
+
+def test_gps_fixes_come_out_of_a_bag_as_the_drive_monitor_keeps_them(tmp_path: Path) -> None:
+    """t (header stamp, not the receive time), NavSatStatus status, east variance."""
+    from mario_tools.evaluate import gps_fixes_from_bag
+
+    T = TS.types
+    bag = tmp_path / "fixes"
+    sent = [(12.5, 2, 0.0004), (13.0, -1, 1e6), (13.5, 0, 4.0)]  # RTK-like, no fix, single
+    with BagWriter(bag) as w:
+        w.add_topic("/gps/fix", "sensor_msgs/msg/NavSatFix")
+        for t, status, var in sent:
+            stamp = T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=round((t % 1) * 1e9))
+            cov = np.zeros(9)
+            cov[[0, 4, 8]] = var, 2 * var, 3 * var
+            msg = T["sensor_msgs/msg/NavSatFix"](
+                header=T["std_msgs/msg/Header"](stamp=stamp, frame_id="gps"),
+                status=T["sensor_msgs/msg/NavSatStatus"](status=status, service=1),
+                latitude=45.0, longitude=7.0, altitude=200.0, position_covariance=cov,
+                position_covariance_type=2)
+            w.write("/gps/fix", round((t + 0.3) * 1e9),
+                    bytes(TS.serialize_cdr(msg, "sensor_msgs/msg/NavSatFix")))
+    np.testing.assert_allclose(gps_fixes_from_bag(bag), np.array(sent, dtype=float))
