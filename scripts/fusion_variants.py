@@ -56,11 +56,15 @@ def _gps_summary(figures: dict) -> dict:
             "largest_step_m": round(figures["gps"].get("largest_step_jump_m") or math.nan, 3)}
 
 
+_COVARIANCES = ("pose_covariance", "twist_covariance", "covariance", "orientation_covariance",
+                "angular_velocity_covariance", "linear_acceleration_covariance")
+
+
 def _scaled(record: AnyMeasurement, k: float) -> AnyMeasurement:
-    """``record`` with every covariance it carries multiplied by ``k``."""
-    changes = {name: getattr(record, name) * k
-               for name in ("pose_covariance", "twist_covariance", "covariance")
-               if hasattr(record, name)}
+    """``record`` with every covariance it carries multiplied by ``k`` (an IMU's −1, "not
+    provided", stays as it is)."""
+    changes = {name: getattr(record, name) * k for name in _COVARIANCES
+               if hasattr(record, name) and getattr(record, name).flat[0] >= 0.0}
     return dataclasses.replace(record, **changes)
 
 
