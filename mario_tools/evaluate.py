@@ -176,7 +176,6 @@ def trajectories_from_bag(path: str | Path, gt_topic: str = GT_TOPIC
     return gt, estimates, names
 
 
-
 def gps_fixes_from_bag(path: str | Path, topic: str = "/gps/fix") -> NDArray[np.float64]:
     """(N, 3) t (header stamp), NavSatStatus status, east variance (m²) of a bag's fixes, as
     the drive's monitor keeps them for :func:`mario_tools.gps_metrics.gps_figures`."""
@@ -188,6 +187,7 @@ def gps_fixes_from_bag(path: str | Path, topic: str = "/gps/fix") -> NDArray[np.
             stamp = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
             rows.append([stamp, float(msg.status.status), float(msg.position_covariance[0])])
     return np.array(rows, dtype=np.float64).reshape(-1, 3)
+
 
 # --------------------------------------------------------------------------- --cases
 

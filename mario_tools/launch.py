@@ -3,8 +3,8 @@
 ``mario launch sim`` runs the packaged mario_tools/launch_files/sim.yaml; any other GRAPH is
 a path to a launch file (schema in docs/launch.md). Each node logs into LOG_DIR/<node>.log
 (echoed here with a [node] prefix unless --quiet); LOG_DIR/launch.json records the domain and
-the process ids. Ctrl-C or SIGTERM stops every node (SIGINT, then SIGTERM, then SIGKILL) and
-exits 0; a second Ctrl-C (a second or more later) skips the grace period. When a `required`
+the process ids. Ctrl-C or SIGTERM stops every node (SIGINT, then SIGTERM, SIGABRT and SIGKILL)
+and exits 0; a second Ctrl-C (a second or more later) skips the grace period. When a `required`
 node exits, the launch ends with that node's exit code.
 
 exit codes: 0 stopped by a signal, or the required node exited 0; the required node's code

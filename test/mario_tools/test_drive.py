@@ -110,7 +110,7 @@ def test_icr_sweep_with_and_without_singularity_avoidance():
     for result in (with_avoidance, without):
         assert result["tracking"]["wz_pct"] < 10.0
         assert result["singularity"]["max_sent_steer_rate_rad_s"] <= 6.31, \
-            result["singularity"]  # the rate limit (a late first /joint_states broke it once)
+            result["singularity"]  # the rate limit (120 rad/s once in CI: docs/base.md)
     if on["max_measured_steer_rate_rad_s"] >= 6.3 + 0.3:  # seen at 10-11 rad/s after the merge
         pytest.xfail(f"servo rate measured from /joint_states "
                      f"{on['max_measured_steer_rate_rad_s']:.1f} rad/s > 6.6: an open finding "
