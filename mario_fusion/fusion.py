@@ -35,6 +35,8 @@ from numpy.typing import NDArray
 
 from mario_fusion.config import FusionConfig, SensorConfig
 from mario_fusion.ekf import (
+    PITCH,
+    ROLL,
     STATE_NAMES,
     STATE_SIZE,
     VX,
@@ -47,7 +49,7 @@ from mario_fusion.ekf import (
 )
 from mario_fusion.errors import MeasurementError
 from mario_fusion.frontend import SensorFrontEnd, force_two_d, frontends_for
-from mario_fusion.geometry import rotation_from_quaternion, rpy_from_rotation
+from mario_fusion.geometry import rotation_from_quaternion, rpy_from_rotation, yaw_rate_row
 from mario_fusion.heading_bias import HeadingBiasFilter, HeadingModelBank, heading_filter
 from mario_fusion.measurements import (
     AnyMeasurement,
@@ -142,15 +144,22 @@ def merge_parts(sensor: str, parts: list[Measurement]) -> list[Measurement]:
     return [Measurement(source=sensor, time_s=parts[0].time_s, z=z, covariance=cov, mask=mask)]
 
 
-def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd) -> tuple[float, float] | None:
-    """base_link's z rate a record carries (rad/s) and its variance as the message states it.
+def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd, roll_pitch_rad: tuple[float, float]
+              ) -> tuple[float, float] | None:
+    """The heading rate a record carries (rad/s) and its variance as the message states it.
 
     Odometry and twist rates, the gyro's; turned from the message's frame (an odometry's
     child frame, a twist's or an IMU's frame) into base_link with the configured static
-    transforms. A variance the message does not give (an IMU's −1) is 0.
+    transforms, then into the rate of the heading (the EKF's yaw) with
+    :func:`~mario_fusion.geometry.yaw_rate_row` at base_link's roll and pitch: the record's
+    own (an odometry's pose, an IMU's orientation) where it carries one, else
+    ``roll_pitch_rad`` (the filter's). A variance the message does not give (an IMU's −1)
+    is 0.
     """
+    attitude: NDArray[np.float64] | None = None  # world_R_(message frame), when stated
     if isinstance(record, OdometryMeasurement):
         frame, cov = record.child_frame_id, np.asarray(record.twist_covariance)
+        attitude = rotation_from_quaternion(np.asarray(record.orientation_xyzw))
     elif isinstance(record, TwistMeasurement):
         frame, cov = record.frame_id, np.asarray(record.covariance)
     elif isinstance(record, ImuMeasurement):
@@ -159,6 +168,8 @@ def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd) -> tuple[float, float]
         c3 = np.asarray(record.angular_velocity_covariance, dtype=np.float64).reshape(3, 3)
         if c3[0, 0] != -1.0:
             cov[3:, 3:] = c3
+        if np.asarray(record.orientation_covariance).reshape(-1)[0] != -1.0:
+            attitude = rotation_from_quaternion(np.asarray(record.orientation_xyzw))
     else:
         return None
     w = np.asarray(record.angular_velocity_radps, dtype=np.float64)
@@ -169,8 +180,12 @@ def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd) -> tuple[float, float]
         R, _ = fe.body_transform(frame or fe.config.base_link_frame)
     except MeasurementError:
         return None  # a frame without a transform: no rate from it (the parts say why)
-    variance = float((R @ cov[3:, 3:] @ R.T)[2, 2])
-    return float((R @ w)[2]), max(variance, 0.0)
+    roll, pitch = roll_pitch_rad
+    if attitude is not None and np.isfinite(attitude).all():
+        roll, pitch, _ = rpy_from_rotation(attitude @ R.T)  # world_R_base_link
+    g = yaw_rate_row(roll, pitch)
+    variance = float(g @ R @ cov[3:, 3:] @ R.T @ g)
+    return float(g @ (R @ w)), max(variance, 0.0)
 
 
 class FusionCore:
@@ -299,7 +314,8 @@ class FusionCore:
         assert hb is not None
         name = record.sensor
         if name in hb.config.sensors[1:]:
-            rate = _yaw_rate(record, self.frontends[name])
+            tilt = (float(self.ekf.state[ROLL]), float(self.ekf.state[PITCH]))
+            rate = _yaw_rate(record, self.frontends[name], tilt)
             if rate is not None:
                 stamp = float(record.stamp_s)
                 if stamp < self._heading_stamp_s:

@@ -77,6 +77,17 @@ def rpy_from_quaternion(q_xyzw: NDArray[np.float64]) -> tuple[float, float, floa
     return rpy_from_rotation(rotation_from_quaternion(q_xyzw))
 
 
+def yaw_rate_row(roll_rad: float, pitch_rad: float) -> NDArray[np.float64]:
+    """g with ψ̇ = g · ω: the yaw rate of R = Rz(ψ) Ry(θ) Rx(φ) from the body angular velocity.
+
+    The ZYX Euler-rate kinematics, ψ̇ = (sin φ·ω_y + cos φ·ω_z) / cos θ. Level, it is ω_z;
+    tilted, a body rate about y turns the heading too (rough ground: docs/fusion.md, *The
+    heading filter's rates on rough ground*). cos θ is kept above 0.1 (|θ| < 84°).
+    """
+    cp = max(math.cos(pitch_rad), 0.1)
+    return np.array([0.0, math.sin(roll_rad) / cp, math.cos(roll_rad) / cp])
+
+
 def block_rotation(R: NDArray[np.float64]) -> NDArray[np.float64]:
     """(6, 6) block-diagonal diag(R, R): rotates a 6x6 pose or twist covariance."""
     out = np.zeros((6, 6))

@@ -18,7 +18,9 @@ b_i the bias of the i-th yaw-rate source (wheel odometry, gyro), each a random w
 and ψ_i', the heading at that source's previous sample.
 
 Measurements: the AHRS yaw relative to its first sample, z = ψ + b_a − c + n; each rate
-source's sample, taken as the mean rate since that source's previous sample, so that
+source's sample (the rate of ψ, which the caller works out from the source's body angular
+velocity at the base's tilt: :func:`mario_fusion.geometry.yaw_rate_row`), taken as the mean
+rate since that source's previous sample, so that
 z_i·Δt_i = ψ − ψ_i' + b_i·Δt_i + e_i, where ψ_i' is the heading at the previous sample (a
 clone of ψ kept in the state: stochastic cloning, Roumeliotis & Burdick 2002) and
 Var e_i = (n_i·Δt_i)² + k_i²·|z_i·Δt_i|: white rate noise n_i (the configured one or the

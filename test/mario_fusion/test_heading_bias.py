@@ -16,6 +16,7 @@ import pytest
 from mario_fusion.config import parse_heading_bias, parse_params
 from mario_fusion.errors import FusionConfigError
 from mario_fusion.fusion import FusionCore
+from mario_fusion.geometry import quaternion_from_rpy
 from mario_fusion.heading_bias import (
     HeadingBiasConfig,
     HeadingBiasFilter,
@@ -225,6 +226,37 @@ def test_the_gyro_rate_is_turned_through_its_mount() -> None:
     # Read with the wrong sign, the gyro would disagree with the AHRS by 0.4 rad/s and the
     # filter would call it a bias.
     assert abs(core.heading.rate_bias("imu0")) < 0.01
+
+
+def test_a_rocking_base_does_not_turn_the_heading() -> None:
+    """Roll and pitch rocking a quarter period apart (rough ground) at a constant heading:
+    the gyro reads a steady z rate (−sin φ·θ̇, mean a²w/2 = 16 mrad/s here), yet the heading
+    does not move. The filter takes the yaw rate at the IMU's own tilt, not the body z."""
+    params = _params(**{
+        "two_d_mode": False,
+        "heading_bias": {"heading_source": "imu0", "rate_sources": ["imu0"],
+                         "rate_noise": [0.004], "rate_bias_walk": [1e-12],
+                         "rate_bias_sigma": [1e-6], "noise": 1.0, "bias_sigma": 1.0},
+    })
+    for key in ("odom0", "odom0_differential", "odom0_config"):
+        params.pop(key)
+    core = FusionCore(parse_params(params))
+    a, w = 0.1, math.pi  # 5.7° of roll and pitch at 0.5 Hz
+    body_z = 0.0
+    for k in range(1000):    # 20 s
+        t = k / RATE_HZ
+        roll, pitch = a * math.sin(w * t), a * math.cos(w * t)
+        droll, dpitch = a * w * math.cos(w * t), -a * w * math.sin(w * t)
+        gyro = np.array([droll, math.cos(roll) * dpitch, -math.sin(roll) * dpitch])
+        body_z += gyro[2] / RATE_HZ
+        core.add(ImuMeasurement("imu0", t, frame_id="base_link",
+                                orientation_xyzw=quaternion_from_rpy(roll, pitch, 0.0),
+                                orientation_covariance=np.eye(3) * 1e-4,
+                                angular_velocity_radps=gyro))
+        core.update(t)
+    assert body_z > 0.25  # what integrating the body z rate would have made of it
+    assert core.heading is not None
+    assert abs(core.heading.heading_rad) < 0.01
 
 
 # ---- two hypotheses about the wheels (HeadingModelBank) ---------------------------------
