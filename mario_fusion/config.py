@@ -361,6 +361,7 @@ HEADING_BIAS_PARAMETERS = (
     "heading_source", "bias_sigma", "bias_tau", "noise", "yaw_acceleration_noise",
     "rate_sources", "rate_noise", "rate_bias_walk", "rate_bias_sigma",
     "rate_turn_noise", "exact_rate_source", "exact_rate_noise", "min_probability",
+    "track_source", "fix_source", "track_noise", "fix_rejection_threshold",
 )
 
 
@@ -420,6 +421,20 @@ def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingB
         """heading_bias.KEY, else HeadingBiasConfig's default for ATTR."""
         return _float(f"heading_bias.{key}", given.get(key, default[attr]), positive=True)
 
+    track, fix = given.get("track_source"), given.get("fix_source")
+    if (track is None) != (fix is None):
+        msg = "heading_bias.track_source and heading_bias.fix_source go together: give both"
+        raise FusionConfigError(msg)
+    if track is not None:
+        track, fix = str(track), str(fix)
+        if track not in names or track.startswith("imu"):
+            msg = (f"heading_bias.track_source must be an odometry or twist rate source "
+                   f"of rate_sources {names}, got {track!r}")
+            raise FusionConfigError(msg)
+        if fix not in sensors or fix in names or fix == heading:
+            msg = (f"heading_bias.fix_source must be a configured absolute position source "
+                   f"that is not a rate or heading source, got {fix!r}")
+            raise FusionConfigError(msg)
     min_probability = scalar("min_probability", "min_probability")
     if min_probability >= 0.5:
         msg = f"heading_bias.min_probability must be below 0.5, got {min_probability}"
@@ -433,6 +448,9 @@ def parse_heading_bias(p: Mapping[str, Any], sensors: Sequence[str]) -> HeadingB
         exact_rate_source=None if exact is None else str(exact),
         exact_rate_noise_radps=scalar("exact_rate_noise", "exact_rate_noise_radps"),
         min_probability=min_probability,
+        track_source=track, fix_source=fix,
+        track_noise_m2_per_m=scalar("track_noise", "track_noise_m2_per_m"),
+        fix_rejection_threshold=scalar("fix_rejection_threshold", "fix_rejection_threshold"),
     )
 
 

@@ -29,6 +29,7 @@ import itertools
 import math
 from collections import deque
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -45,6 +46,8 @@ from mario_fusion.ekf import (
     YAW,
     Ekf,
     Measurement,
+    X,
+    Y,
     validated,
 )
 from mario_fusion.errors import MeasurementError
@@ -188,6 +191,35 @@ def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd, roll_pitch_rad: tuple[
     return float(g @ (R @ w)), max(variance, 0.0)
 
 
+def _body_velocity(record: AnyMeasurement, fe: SensorFrontEnd) -> NDArray[np.float64] | None:
+    """base_link's planar velocity (vx, vy, m/s) an odometry's or twist's record states,
+    turned through the source's mount (the lever arm is left out: it is a few cm/s in turns)."""
+    if isinstance(record, OdometryMeasurement):
+        frame = record.child_frame_id
+    elif isinstance(record, TwistMeasurement):
+        frame = record.frame_id
+    else:
+        return None
+    v = np.asarray(record.linear_velocity_mps, dtype=np.float64)
+    if v.shape != (3,) or not np.isfinite(v).all():
+        return None
+    try:
+        R, _ = fe.body_transform(frame or fe.config.base_link_frame)
+    except MeasurementError:
+        return None
+    return (R @ v)[:2]
+
+
+def _fix_xy(parts: list[Measurement]) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """(x, y) and their (2, 2) covariance from a record's measurements in the world frame
+    (as the EKF gets them), or None when none of them measures both x and y."""
+    for m in parts:
+        if m.mask[X] and m.mask[Y]:
+            xy = np.array([m.z[X], m.z[Y]])
+            return xy, np.array(m.covariance[np.ix_([X, Y], [X, Y])])
+    return None
+
+
 class FusionCore:
     """Queue, history, front ends and the EKF for one :class:`FusionConfig`."""
 
@@ -229,8 +261,9 @@ class FusionCore:
             fe.reset()
         if self.heading is not None:
             self.heading.reset()
-        #: Rate samples not yet given to the heading filter: (stamp, sensor, (rate, var)).
-        self._rates_pending: list[tuple[float, str, tuple[float, float]]] = []
+        #: Samples not yet given to the heading filter: (stamp, sensor, order, payload).
+        self._rates_pending: list[tuple[float, str, int, tuple[Any, ...]]] = []
+        self._pending_count = itertools.count()  # ties of stamp and source keep arrival order
         self._heading_stamp_s = -math.inf
 
     def reset(self) -> None:
@@ -313,23 +346,33 @@ class FusionCore:
         hb = self.heading
         assert hb is not None
         name = record.sensor
-        if name in hb.config.sensors[1:]:
-            tilt = (float(self.ekf.state[ROLL]), float(self.ekf.state[PITCH]))
-            rate = _yaw_rate(record, self.frontends[name], tilt)
-            if rate is not None:
-                stamp = float(record.stamp_s)
-                if stamp < self._heading_stamp_s:
-                    hb.add_rate(name, stamp, *rate)  # late: at once
-                else:
-                    heapq.heappush(self._rates_pending, (stamp, name, rate))
-                    if len(self._rates_pending) > _MAX_PENDING_RATES:  # no heading coming
-                        hb.add_rate(*self._pop_pending_rate())
-        if name != hb.config.heading_source:
+        cfg = hb.config
+        payload: tuple[Any, ...] | None = None
+        if name in cfg.sensors[1:]:
+            if name == cfg.fix_source:
+                payload = _fix_xy(parts)
+            else:
+                tilt = (float(self.ekf.state[ROLL]), float(self.ekf.state[PITCH]))
+                rate = _yaw_rate(record, self.frontends[name], tilt)
+                if rate is not None:
+                    velocity = (_body_velocity(record, self.frontends[name])
+                                if name == cfg.track_source else None)
+                    payload = (*rate, velocity)
+        if payload is not None:
+            stamp = float(record.stamp_s)
+            if stamp < self._heading_stamp_s:
+                self._give_heading_filter(name, stamp, payload)  # late: at once
+            else:
+                heapq.heappush(self._rates_pending,
+                               (stamp, name, next(self._pending_count), payload))
+                if len(self._rates_pending) > _MAX_PENDING_RATES:  # no heading coming
+                    self._give_oldest_pending()
+        if name != cfg.heading_source:
             return
         for m in parts:
             if m.mask[YAW]:
                 while self._rates_pending and self._rates_pending[0][0] < m.time_s:
-                    hb.add_rate(*self._pop_pending_rate())
+                    self._give_oldest_pending()
                 self._heading_stamp_s = m.time_s
                 psi, var = hb.add_heading(m.time_s, float(m.z[YAW]))
                 m.z[YAW] = psi
@@ -337,10 +380,20 @@ class FusionCore:
                 m.covariance[:, YAW] = 0.0
                 m.covariance[YAW, YAW] = var
 
-    def _pop_pending_rate(self) -> tuple[str, float, float, float]:
-        """The oldest waiting rate sample as add_rate's (sensor, stamp, rate, variance)."""
-        stamp, sensor, (rate, variance) = heapq.heappop(self._rates_pending)
-        return sensor, stamp, rate, variance
+    def _give_oldest_pending(self) -> None:
+        """The oldest waiting sample (a rate, or a fix) to the heading filter."""
+        stamp, sensor, _, payload = heapq.heappop(self._rates_pending)
+        self._give_heading_filter(sensor, stamp, payload)
+
+    def _give_heading_filter(self, sensor: str, stamp_s: float,
+                             payload: tuple[Any, ...]) -> None:
+        hb = self.heading
+        assert hb is not None
+        if sensor == hb.config.fix_source:
+            hb.add_fix(stamp_s, *payload)
+        else:
+            rate, variance, velocity = payload
+            hb.add_rate(sensor, stamp_s, rate, variance, velocity)
 
     def _invalid(self, reason: str, message: str) -> None:
         self.stats.invalid[reason] = self.stats.invalid.get(reason, 0) + 1

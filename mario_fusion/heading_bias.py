@@ -43,6 +43,11 @@ Bar-Shalom, Li & Kirubarajan, *Estimation with Applications to Tracking and Navi
 §11.6.4). Only the AHRS innovations count towards the weights: the wheels' rate noise is
 not white (their heading does not random-walk as the per-sample rate scatter would say),
 so a rate sample's likelihood would judge the noise model, not the bias.
+
+Track states (``track_source`` / ``fix_source``, a MARIO extension): p = (x, y), moved by the
+track source's body velocity turned by ψ, and corrected by absolute x, y fixes (GPS). The
+fixes at the end of a run then correct ψ and b_a through the track's correlation with them:
+a heading error ε held over a length L puts the track ε·L to the side of the fixes.
 """
 
 from __future__ import annotations
@@ -103,6 +108,15 @@ class HeadingBiasConfig:
     exact_rate_noise_radps: float = 0.002
     #: The floor of each hypothesis's probability, so that the bank can change its mind.
     min_probability: float = 1e-30
+    #: A rate source whose twist also carries a planar track (its body velocity, turned by
+    #: ψ), and the absolute x, y source (GPS) that corrects it; None: no track states.
+    #: Both or neither (docs/fusion.md, *The GPS track in the heading filter*).
+    track_source: str | None = None
+    fix_source: str | None = None
+    #: The track's random walk per metre travelled (m²/m): its drift other than the heading's.
+    track_noise_m2_per_m: float = 0.002
+    #: A fix whose innovation is more standard deviations away than this is not used.
+    fix_rejection_threshold: float = 4.0
 
     def without_bias(self) -> HeadingBiasConfig:
         """This config under the hypothesis that ``exact_rate_source`` has no bias."""
@@ -115,7 +129,8 @@ class HeadingBiasConfig:
     @property
     def sensors(self) -> tuple[str, ...]:
         """Every source the filter listens to."""
-        return (self.heading_source, *(r.sensor for r in self.rate_sources))
+        fix = () if self.fix_source is None else (self.fix_source,)
+        return (self.heading_source, *(r.sensor for r in self.rate_sources), *fix)
 
 
 class HeadingBiasFilter:
@@ -129,6 +144,11 @@ class HeadingBiasFilter:
                              for i, r in enumerate(config.rate_sources)}
         self._rate_source = {r.sensor: r for r in config.rate_sources}
         self.size = _FIRST_RATE + 2 * n
+        #: The track's x, y (m, odom frame) after the clones; None without track states.
+        self._track: int | None = None
+        if config.track_source is not None:
+            self._track = self.size
+            self.size += 2
         self.reset()
 
     def reset(self) -> None:
@@ -148,6 +168,9 @@ class HeadingBiasFilter:
         self.covariance = P
         self.time_s = math.nan
         self.started = False
+        #: Fixes used and refused by the gate (track states only).
+        self.fixes_used = 0
+        self.fixes_rejected = 0
         #: Each rate source's previous sample time (s); NaN: no clone yet.
         self._clone_time = {r.sensor: math.nan for r in cfg.rate_sources}
 
@@ -202,14 +225,71 @@ class HeadingBiasFilter:
         self.covariance = IKH @ P @ IKH.T + r * np.outer(K, K)
         return innovation, s
 
+    def _correct_xy(self, H: NDArray[np.float64], z: NDArray[np.float64],
+                    R: NDArray[np.float64]) -> float:
+        """The Kalman update of a 2-D measurement unless its Mahalanobis distance is over
+        the gate; returns that distance."""
+        P = self.covariance
+        innovation = z - H @ self.state
+        PHt = P @ H.T
+        S = H @ PHt + R
+        distance = math.sqrt(max(float(innovation @ np.linalg.solve(S, innovation)), 0.0))
+        if distance > self.config.fix_rejection_threshold:
+            return distance
+        K = np.linalg.solve(S, PHt.T).T
+        self.state = self.state + K @ innovation
+        IKH = np.eye(self.size) - K @ H
+        self.covariance = IKH @ P @ IKH.T + K @ R @ K.T
+        return distance
+
+    def add_fix(self, stamp_s: float, xy_m: NDArray[np.float64],
+                covariance_m2: NDArray[np.float64]) -> bool:
+        """An absolute x, y (m, odom frame) with its (2, 2) covariance: it corrects the
+        track, and through the track's correlation with ψ, the heading and the AHRS error.
+        Returns whether the gate let it in (False too without track states or before the
+        heading zero)."""
+        xy = np.asarray(xy_m, dtype=np.float64)
+        R = np.asarray(covariance_m2, dtype=np.float64)
+        if (self._track is None or not self.started or xy.shape != (2,) or R.shape != (2, 2)
+                or not (np.isfinite(xy).all() and np.isfinite(R).all())):
+            return False
+        self._predict(stamp_s)
+        H = np.zeros((2, self.size))
+        H[0, self._track] = H[1, self._track + 1] = 1.0
+        if self._correct_xy(H, xy, R) > self.config.fix_rejection_threshold:
+            self.fixes_rejected += 1
+            return False
+        self.fixes_used += 1
+        return True
+
+    def _move(self, clone: int, displacement_m: NDArray[np.float64]) -> None:
+        """The track moves by a body-frame displacement, turned by the mean of ψ and the
+        heading at the source's previous sample (the clone): x += R(ψ̄) d."""
+        assert self._track is not None
+        i = self._track
+        d = np.asarray(displacement_m, dtype=np.float64)
+        psi = 0.5 * (self.state[_PSI] + self.state[clone])
+        c, s = math.cos(psi), math.sin(psi)
+        self.state[i:i + 2] += (c * d[0] - s * d[1], s * d[0] + c * d[1])
+        dR = 0.5 * np.array([-s * d[0] - c * d[1], c * d[0] - s * d[1]])  # ∂/∂ψ and ∂/∂ψ'
+        F = np.eye(self.size)
+        F[i:i + 2, _PSI] = dR
+        F[i:i + 2, clone] = dR
+        Q = np.zeros((self.size, self.size))
+        Q[i, i] = Q[i + 1, i + 1] = self.config.track_noise_m2_per_m * float(np.hypot(*d))
+        self.covariance = F @ self.covariance @ F.T + Q
+
     def add_rate(self, sensor: str, stamp_s: float, rate_radps: float,
-                 stated_variance: float = 0.0) -> None:
+                 stated_variance: float = 0.0,
+                 velocity_mps: NDArray[np.float64] | None = None) -> None:
         """A yaw-rate sample of a configured rate source (ignored before the heading zero),
         fused as the heading increment since the source's previous sample.
 
         Its variance is the source's ``rate_noise``², or ``stated_variance`` (the message's
         own, (rad/s)²) where that is larger: a VO frame that failed says so in its twist
         covariance, and is then barely used. ``turn_noise`` adds k²·|turn|.
+        ``velocity_mps``: the track source's body-frame x, y velocity (the mean since its
+        previous sample), which moves the track.
         """
         if not (self.started and math.isfinite(rate_radps) and math.isfinite(stated_variance)):
             return
@@ -228,6 +308,10 @@ class HeadingBiasFilter:
             turn = abs(rate_radps * dt)
             self._correct(H, rate_radps * dt,
                           variance * dt * dt + source.turn_noise ** 2 * turn, angle=True)
+            if (velocity_mps is not None and self._track is not None
+                    and sensor == self.config.track_source
+                    and np.isfinite(velocity_mps).all()):
+                self._move(clone, np.asarray(velocity_mps, dtype=np.float64)[:2] * dt)
         self._clone(clone)
         self._clone_time[sensor] = stamp_s
 
@@ -319,10 +403,17 @@ class HeadingModelBank:
         return float(self.probabilities @ [f.rate_bias(sensor) for f in self.filters])
 
     def add_rate(self, sensor: str, stamp_s: float, rate_radps: float,
-                 stated_variance: float = 0.0) -> None:
+                 stated_variance: float = 0.0,
+                 velocity_mps: NDArray[np.float64] | None = None) -> None:
         """A yaw-rate sample, to both hypotheses."""
         for f in self.filters:
-            f.add_rate(sensor, stamp_s, rate_radps, stated_variance)
+            f.add_rate(sensor, stamp_s, rate_radps, stated_variance, velocity_mps)
+
+    def add_fix(self, stamp_s: float, xy_m: NDArray[np.float64],
+                covariance_m2: NDArray[np.float64]) -> bool:
+        """An absolute x, y, to both hypotheses; whether the general one used it."""
+        used = [f.add_fix(stamp_s, xy_m, covariance_m2) for f in self.filters]  # both
+        return used[0]
 
     def add_heading(self, stamp_s: float, relative_yaw_rad: float) -> tuple[float, float]:
         """An AHRS sample to both; the weights follow its likelihood under each."""

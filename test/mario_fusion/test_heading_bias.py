@@ -9,6 +9,7 @@ is bounded by its stationary σ.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -368,3 +369,144 @@ def test_turn_noise_lets_the_ahrs_correct_a_turn_the_wheels_got_wrong() -> None:
     assert wheel_error > 0.05
     assert errors[0.0] > 0.3 * wheel_error
     assert errors[0.006] < 0.3 * errors[0.0]
+
+
+# ---- the GPS track in the heading filter (track_source / fix_source) ------------------
+
+def _track_config(**extra: object) -> HeadingBiasConfig:
+    config = parse_heading_bias({
+        "heading_bias.heading_source": "imu0", "heading_bias.rate_sources": ["odom0"],
+        "heading_bias.rate_noise": [0.004], "heading_bias.rate_bias_walk": [1e-8],
+        "heading_bias.rate_bias_sigma": [0.0005],
+        "heading_bias.track_source": "odom0", "heading_bias.fix_source": "odom1",
+        **{f"heading_bias.{k}": v for k, v in extra.items()}}, ["odom0", "odom1", "imu0"])
+    assert config is not None
+    return config
+
+
+def _alley(hb: HeadingBiasFilter, seed: int, fix_offset_m: float = 0.0
+           ) -> tuple[list[float], list[float]]:
+    """An 80 m alley due east at 0.5 m/s, RTK before it and for the 5 m after it (10 Hz VO,
+    50 Hz AHRS). The AHRS error ramps to +30 mrad in the first 10 s and stays (a trellis
+    post's field); VO's rate is good to its 4 mrad/s per frame. Returns the heading (rad,
+    the true one is 0) in the alley and after the exit's fixes."""
+    rng = np.random.default_rng(seed)
+    speed, rtk = 0.5, 0.015
+    before: list[float] = []
+    after: list[float] = []
+    for k in range(int(170 * RATE_HZ)):
+        t = k / RATE_HZ
+        x = speed * t
+        if k % 5 == 0:  # VO at 10 Hz: straight ahead, exact but for its noise
+            hb.add_rate("odom0", t, rng.normal(0.0, 0.004), velocity_mps=np.array([speed, 0.0]))
+        ahrs_error = 0.03 * min(t / 10.0, 1.0)
+        hb.add_heading(t, ahrs_error + rng.normal(0.0, AHRS.yaw_noise_rad))
+        if (t < 2.0 or t >= 160.0) and k % 10 == 0:  # RTK in the open, 5 Hz
+            hb.add_fix(t, np.array([x, fix_offset_m]) + rng.normal(0.0, rtk, 2),
+                       np.eye(2) * rtk ** 2)
+        (before if t < 160.0 else after).append(hb.heading_rad)
+    return before, after
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_fixes_at_the_alley_end_correct_the_heading_the_ahrs_bent(seed: int) -> None:
+    """Physics: a heading error ε held over an alley of length L puts the track ε·L to the
+    side of the fixes at its end (here ~1.5 m), and that offset is what reveals ε. Without
+    the track states the same drive keeps its error."""
+    hb = HeadingBiasFilter(_track_config())
+    before, after = _alley(hb, seed)
+    plain = replace(_track_config(), track_source=None, fix_source=None)
+    _, plain_after = _alley(HeadingBiasFilter(plain), seed)
+    assert abs(before[-1]) > 0.01              # the AHRS has pulled the heading off
+    assert abs(plain_after[-1]) > 0.01         # and, without the track, keeps it off
+    assert abs(after[100]) < 0.3 * abs(before[-1])      # 2 s into the fixes
+    # 10 s on the AHRS has pulled it back some way (its error model calls 30 mrad 2σ)
+    assert abs(after[-1]) < 0.5 * abs(plain_after[-1])
+    assert hb.fixes_used > 0 and hb.fixes_rejected == 0
+
+
+def test_a_fix_far_off_the_track_is_refused_and_changes_nothing() -> None:
+    """A multipath fix 5 m to the side of a track known to a few cm: refused by the gate."""
+    hb = HeadingBiasFilter(_track_config())
+    for k in range(100):  # 2 s at rest with RTK: the track is pinned
+        t = k / RATE_HZ
+        hb.add_rate("odom0", t, 0.0, velocity_mps=np.zeros(2))
+        hb.add_heading(t, 0.0)
+        hb.add_fix(t, np.zeros(2), np.eye(2) * 0.015 ** 2)
+    psi, P = hb.heading_rad, hb.covariance.copy()
+    assert not hb.add_fix(99 / RATE_HZ, np.array([0.0, 5.0]), np.eye(2) * 0.015 ** 2)
+    assert hb.fixes_rejected == 1
+    assert hb.heading_rad == psi
+    np.testing.assert_array_equal(hb.covariance, P)
+
+
+def test_without_track_states_a_fix_is_ignored() -> None:
+    hb = HeadingBiasFilter(_config())
+    hb.add_rate("odom0", 0.0, 0.0)
+    hb.add_heading(0.0, 0.0)
+    state = hb.state.copy()
+    assert not hb.add_fix(0.1, np.array([1.0, 1.0]), np.eye(2))
+    np.testing.assert_array_equal(hb.state, state)
+
+
+@pytest.mark.parametrize(("extra", "words"), [
+    ({"track_source": "odom0"}, "go together"),
+    ({"track_source": "imu0", "fix_source": "odom1"}, "odometry or twist rate source"),
+    ({"track_source": "odom0", "fix_source": "odom0"}, "absolute position source"),
+    ({"track_source": "odom0", "fix_source": "odom9"}, "absolute position source"),
+])
+def test_bad_track_parameters_are_refused(extra: dict[str, object], words: str) -> None:
+    given = {"heading_bias.heading_source": "imu0",
+             "heading_bias.rate_sources": ["odom0", "imu0"],
+             **{f"heading_bias.{k}": v for k, v in extra.items()}}
+    with pytest.raises(FusionConfigError, match=words):
+        parse_heading_bias(given, ["odom0", "odom1", "imu0"])
+
+
+def _alley_records(seed: int) -> list[object]:
+    """:func:`_alley`'s drive as records: VO odometry, the AHRS, and /odometry/gps."""
+    rng = np.random.default_rng(seed)
+    records: list[object] = []
+    for k in range(int(170 * RATE_HZ)):
+        t = k / RATE_HZ
+        x = 0.5 * t
+        if k % 5 == 0:
+            records.append(OdometryMeasurement(
+                "odom0", t, position_m=np.array([x, 0.0, 0.0]),
+                linear_velocity_mps=np.array([0.5, 0.0, 0.0]),
+                angular_velocity_radps=np.array([0.0, 0.0, rng.normal(0.0, 0.004)]),
+                pose_covariance=np.eye(6) * 1e-4, twist_covariance=np.eye(6) * 1.6e-5))
+        yaw = 0.03 * min(t / 10.0, 1.0) + rng.normal(0.0, AHRS.yaw_noise_rad)
+        records.append(ImuMeasurement(
+            "imu0", t + 1e-4, frame_id="base_link",
+            orientation_xyzw=np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]),
+            orientation_covariance=np.eye(3) * 3.6e-5))
+        if (t < 2.0 or t >= 160.0) and k % 10 == 0:
+            records.append(OdometryMeasurement(
+                "odom1", t + 2e-4, position_m=np.array([x, 0.0, 0.0]) + np.r_[
+                    rng.normal(0.0, 0.015, 2), 0.0],
+                pose_covariance=np.diag([2.25e-4, 2.25e-4, 1e6, 1e6, 1e6, 1e6])))
+    return records
+
+
+def test_the_fusion_core_gives_the_fixes_to_the_heading_filter() -> None:
+    """Through FusionCore: VO's twist moves the track, /odometry/gps corrects it, and the
+    EKF's yaw after the alley's exit fixes is the corrected heading."""
+    track = {"track_source": "odom0", "fix_source": "odom1"}
+    yaws = []
+    for extra in (track, {}):
+        params = _params(**{
+            "odom0": "/vo/odom", "odom0_differential": True,
+            "odom0_config": [True, True] + [False] * 13,
+            "odom1": "/odometry/gps", "odom1_config": [True, True] + [False] * 13,
+            "heading_bias": {"heading_source": "imu0", "rate_sources": ["odom0"],
+                             "rate_noise": [0.004], "rate_bias_walk": [1e-8],
+                             "rate_bias_sigma": [0.0005], **extra}})
+        config = parse_params(params)
+        assert config.heading_bias is not None and not config.unknown_parameters
+        times, states, _ = run_filter(config, _alley_records(0))
+        yaws.append(np.interp([150.0, 162.0], times, states[:, 5]))
+    (in_alley, out), (plain_in_alley, plain_out) = yaws
+    assert in_alley == pytest.approx(plain_in_alley, abs=1e-3)  # no fix in the alley
+    assert abs(in_alley) > 0.01
+    assert abs(out) < 0.3 * abs(plain_out)
