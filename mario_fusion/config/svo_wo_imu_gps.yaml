@@ -1,5 +1,9 @@
 # SVO + WO + IMU + GPS: thesis Table 8.1 case (D) with the RTK-GPS of thesis 8.4, on
-# svo_wo_imu_rl.yaml (no heading filter: with GPS it made the row ends worse, docs/fusion.md).
+# svo_wo_imu.yaml (the camera default, with its heading filter) plus GPS, which the heading
+# filter takes too: its track states (track_source, fix_source; docs/fusion.md, *The GPS
+# track in the heading filter*) let the fixes at each headland correct the heading the AHRS
+# bent in the alley, not the position only. Until 24 Dec this file was svo_wo_imu_rl.yaml +
+# GPS (no heading filter); that is `--fusion svo_wo_imu_rl --set` the odom2 lines below.
 # For the thesis's best row (SVO_ANFIS-Filtered + WO + IMU) point odom0 at the smoothed,
 # corrected VO (/vo/odom_filtered, from svo_filtered.yaml).
 # mario_fusion ekf_filter_node parameters (robot_localization names; see docs/fusion.md).
@@ -43,6 +47,36 @@
     imu0_queue_size: 10
     imu0_remove_gravitational_acceleration: true
     imu0_relative: true         # the first AHRS yaw is the zero, as in wo_imu.yaml
+    # The AHRS yaw (imu0, fused relative) gets a Gauss-Markov error state; VO's, the wheels'
+    # and the gyro's yaw rates each a bias state. AHRS and gyro: their specifications
+    # (mario_sim/sensor_models.py ImuNoise: AHRS wander 0.015 rad, tau 120 s, white 6 mrad;
+    # gyro 4 mrad/s white, bias 2 mrad/s over 300 s, walk 2 sigma^2 / tau). VO: its rate at
+    # the variance each frame states (about 4 mrad/s; rate_noise is only a floor, and a failed
+    # frame states 1 (rad/s)^2); VO has no rate bias of its own, so a small one (0.5 mrad/s).
+    # The wheels and the second hypothesis: as in wo_imu.yaml.
+    heading_bias:
+      heading_source: imu0
+      bias_sigma: 0.015
+      bias_tau: 120.0
+      noise: 0.006
+      yaw_acceleration_noise: 1.0
+      rate_sources: [odom0, odom1, imu0]
+      rate_noise: [0.001, 0.011, 0.004]
+      rate_bias_walk: [1.0e-8, 1.0e-7, 2.7e-8]
+      rate_bias_sigma: [0.0005, 0.003, 0.002]
+      rate_turn_noise: [0.0, 0.006, 0.0]
+      exact_rate_source: odom1
+      exact_rate_noise: 0.002
+      min_probability: 1.0e-30
+      # The GPS track (a MARIO extension): VO's body velocity, turned by the filter's
+      # heading, is a planar track; /odometry/gps corrects it, and through the track the
+      # heading and the AHRS's error. track_noise: the track's drift other than the
+      # heading's, 0.002 m^2/m (0.4 m over a 78 m alley: VO's 0.3-0.7 % of distance), set
+      # from VO's figures, not from these drives; 0.0005 and 0.008 were measured too.
+      track_source: odom0
+      fix_source: odom2
+      track_noise: 0.002
+      fix_rejection_threshold: 4.0
     # GPS (thesis 8.4): navsat_transform's /odometry/gps, the robot origin's absolute x, y in
     # this frame with the fix's own covariance (RTK: cm; float/single: metres). Not
     # differential: GPS is the one source that does not drift. The Mahalanobis gate

@@ -144,15 +144,19 @@ def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
 @pytest.mark.parametrize(("name", "exact"), [
     ("wo_imu.yaml", "odom0"), ("wo_imu_gps.yaml", "odom0"), ("wo_imu_rl.yaml", None),
     ("wo_imu_heading_bias.yaml", None), ("svo_wo_imu.yaml", "odom1"),
-    ("svo_wo_imu_rl.yaml", None), ("svo_wo_imu_gps.yaml", None),
+    ("svo_wo_imu_rl.yaml", None), ("svo_wo_imu_gps.yaml", "odom1"),
 ])
 def test_which_files_weigh_two_hypotheses_about_the_wheels(name: str, exact: str | None) -> None:
     """The shipped WO + IMU and SVO + WO + IMU files run the heading filter's bank on the
     wheels (docs/fusion.md, *Two hypotheses about the wheels*); the robot_localization-only
-    files and the camera file with GPS do not (with GPS it is worse: docs/fusion.md)."""
+    files do not. The camera file with GPS also takes the GPS track (since 24 Dec)."""
     cfg = parse_params(load_params_file(CONFIG_DIR / name))
     hb = cfg.heading_bias
     assert (hb.exact_rate_source if hb is not None else None) == exact
     if exact is not None:
         wheels = next(r for r in hb.rate_sources if r.sensor == exact)
         assert cfg.sensor(exact).topic == "/wheel/odom" and wheels.turn_noise > 0.0
+    if name == "svo_wo_imu_gps.yaml":  # VO's track, corrected by navsat's fixes
+        assert hb is not None and hb.track_source == "odom0" and hb.fix_source == "odom2"
+        assert cfg.sensor("odom0").topic == "/vo/odom"
+        assert cfg.sensor("odom2").topic == "/odometry/gps"
