@@ -77,6 +77,10 @@ def test_two_same_seed_drives_agree_to_a_tenth_of_a_percent():
     summary = json.loads(proc.stdout)
     assert summary["runs"] == 2 and summary["seeds"] == [3, 3]
     assert proc.stderr.count("mario drive: run ") == 2  # a progress line per run
+    lapses = [r.get("lockstep_lapses") for r in summary["each"]]
+    assert not any(lapses), (
+        f"lockstep lapsed {lapses}: a node missed ticks for 10 s wall (a starved machine), "
+        "so the two runs' figures are not comparable")
     a, b = (flatten(r) for r in summary["each"])
     assert a.keys() == b.keys()
     figures = [k for k in a if k.split(".")[0] not in _WALL]
