@@ -188,6 +188,11 @@ class HeadingBiasFilter:
         """The estimated bias of a rate source (rad/s)."""
         return float(self.state[self._rate_index[sensor]])
 
+    @property
+    def track_m(self) -> NDArray[np.float64] | None:
+        """The track's (x, y) in the odom frame (m); None without track states."""
+        return None if self._track is None else self.state[self._track:self._track + 2].copy()
+
     def _predict(self, time_s: float) -> None:
         dt = time_s - self.time_s
         if dt <= 0.0:
@@ -226,21 +231,21 @@ class HeadingBiasFilter:
         return innovation, s
 
     def _correct_xy(self, H: NDArray[np.float64], z: NDArray[np.float64],
-                    R: NDArray[np.float64]) -> float:
+                    R: NDArray[np.float64]) -> bool:
         """The Kalman update of a 2-D measurement unless its Mahalanobis distance is over
-        the gate; returns that distance."""
+        the gate; returns whether it was applied."""
         P = self.covariance
         innovation = z - H @ self.state
         PHt = P @ H.T
         S = H @ PHt + R
         distance = math.sqrt(max(float(innovation @ np.linalg.solve(S, innovation)), 0.0))
         if distance > self.config.fix_rejection_threshold:
-            return distance
+            return False
         K = np.linalg.solve(S, PHt.T).T
         self.state = self.state + K @ innovation
         IKH = np.eye(self.size) - K @ H
         self.covariance = IKH @ P @ IKH.T + K @ R @ K.T
-        return distance
+        return True
 
     def add_fix(self, stamp_s: float, xy_m: NDArray[np.float64],
                 covariance_m2: NDArray[np.float64]) -> bool:
@@ -256,7 +261,7 @@ class HeadingBiasFilter:
         self._predict(stamp_s)
         H = np.zeros((2, self.size))
         H[0, self._track] = H[1, self._track + 1] = 1.0
-        if self._correct_xy(H, xy, R) > self.config.fix_rejection_threshold:
+        if not self._correct_xy(H, xy, R):
             self.fixes_rejected += 1
             return False
         self.fixes_used += 1
@@ -268,7 +273,9 @@ class HeadingBiasFilter:
         assert self._track is not None
         i = self._track
         d = np.asarray(displacement_m, dtype=np.float64)
-        psi = 0.5 * (self.state[_PSI] + self.state[clone])
+        # the mean heading, across ±π too (ψ is wrapped at each AHRS sample, its clone not)
+        psi = self.state[clone] + 0.5 * float(wrap_angles(
+            np.array([self.state[_PSI] - self.state[clone]]))[0])
         c, s = math.cos(psi), math.sin(psi)
         self.state[i:i + 2] += (c * d[0] - s * d[1], s * d[0] + c * d[1])
         dR = 0.5 * np.array([-s * d[0] - c * d[1], c * d[0] - s * d[1]])  # ∂/∂ψ and ∂/∂ψ'

@@ -425,6 +425,24 @@ def test_the_fixes_at_the_alley_end_correct_the_heading_the_ahrs_bent(seed: int)
     assert hb.fixes_used > 0 and hb.fixes_rejected == 0
 
 
+def test_the_track_heads_west_where_the_heading_crosses_pi() -> None:
+    """A U-turn, then 20 m due west: ψ sits on ±π and its wrapped samples fall either side.
+    The track must move west on every step (the mean of ψ and its clone taken across ±π)."""
+    hb = HeadingBiasFilter(_track_config())
+    for k in range(int(30 * RATE_HZ)):
+        t = k / RATE_HZ
+        turning = t < 10.0
+        if k % 5 == 0:
+            hb.add_rate("odom0", t, math.pi / 10.0 if turning else 0.0,
+                        velocity_mps=np.array([0.0 if turning else 1.0, 0.0]))
+        yaw = math.pi * min(t / 10.0, 1.0) + (1e-3 if k % 2 else -1e-3)
+        hb.add_heading(t, (yaw + math.pi) % (2 * math.pi) - math.pi)
+    track = hb.track_m
+    assert track is not None
+    assert track[0] == pytest.approx(-20.0, abs=0.1)
+    assert abs(track[1]) < 0.5  # the heading within 25 mrad after the turn's sampled rates
+
+
 def test_a_fix_far_off_the_track_is_refused_and_changes_nothing() -> None:
     """A multipath fix 5 m to the side of a track known to a few cm: refused by the gate."""
     hb = HeadingBiasFilter(_track_config())
