@@ -194,12 +194,10 @@ def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd, roll_pitch_rad: tuple[
 def _body_velocity(record: AnyMeasurement, fe: SensorFrontEnd) -> NDArray[np.float64] | None:
     """base_link's planar velocity (vx, vy, m/s) an odometry's or twist's record states,
     turned through the source's mount (the lever arm is left out: it is a few cm/s in turns)."""
-    if isinstance(record, OdometryMeasurement):
-        frame = record.child_frame_id
-    elif isinstance(record, TwistMeasurement):
-        frame = record.frame_id
-    else:
+    if not isinstance(record, OdometryMeasurement | TwistMeasurement):
         return None
+    frame = (record.child_frame_id if isinstance(record, OdometryMeasurement)
+             else record.frame_id)
     v = np.asarray(record.linear_velocity_mps, dtype=np.float64)
     if v.shape != (3,) or not np.isfinite(v).all():
         return None
@@ -262,7 +260,7 @@ class FusionCore:
         if self.heading is not None:
             self.heading.reset()
         #: Samples not yet given to the heading filter: (stamp, sensor, order, payload).
-        self._rates_pending: list[tuple[float, str, int, tuple[Any, ...]]] = []
+        self._heading_pending: list[tuple[float, str, int, tuple[Any, ...]]] = []
         self._pending_count = itertools.count()  # ties of stamp and source keep arrival order
         self._heading_stamp_s = -math.inf
 
@@ -363,15 +361,15 @@ class FusionCore:
             if stamp < self._heading_stamp_s:
                 self._give_heading_filter(name, stamp, payload)  # late: at once
             else:
-                heapq.heappush(self._rates_pending,
+                heapq.heappush(self._heading_pending,
                                (stamp, name, next(self._pending_count), payload))
-                if len(self._rates_pending) > _MAX_PENDING_RATES:  # no heading coming
+                if len(self._heading_pending) > _MAX_PENDING_RATES:  # no heading coming
                     self._give_oldest_pending()
         if name != cfg.heading_source:
             return
         for m in parts:
             if m.mask[YAW]:
-                while self._rates_pending and self._rates_pending[0][0] < m.time_s:
+                while self._heading_pending and self._heading_pending[0][0] < m.time_s:
                     self._give_oldest_pending()
                 self._heading_stamp_s = m.time_s
                 psi, var = hb.add_heading(m.time_s, float(m.z[YAW]))
@@ -382,7 +380,7 @@ class FusionCore:
 
     def _give_oldest_pending(self) -> None:
         """The oldest waiting sample (a rate, or a fix) to the heading filter."""
-        stamp, sensor, _, payload = heapq.heappop(self._rates_pending)
+        stamp, sensor, _, payload = heapq.heappop(self._heading_pending)
         self._give_heading_filter(sensor, stamp, payload)
 
     def _give_heading_filter(self, sensor: str, stamp_s: float,
