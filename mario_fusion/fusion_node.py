@@ -6,10 +6,12 @@ Configured with robot_localization's parameter names (docs/fusion.md), e.g.::
 
 Publishes nav_msgs/Odometry on /odometry/filtered at ``frequency`` (frame ``world_frame``,
 child ``base_link_frame_output``), optionally /accel/filtered, and the filter's counters on
-/diagnostics when ``print_diagnostics``. /set_pose (PoseWithCovarianceStamped) resets the
-pose; robot_localization's SetPose *service* needs robot_localization/srv/SetPose, which
-is not available here, so only the topic is offered. tf2 is not available either: with
-``publish_tf`` the transform is not broadcast (a warning says so); the pose is on the topic.
+/diagnostics when ``print_diagnostics`` (with ``heading_bias``, a second status: the heading
+filter's heading, σ, AHRS error, rate biases, GPS fixes used and refused, hypotheses).
+/set_pose (PoseWithCovarianceStamped) resets the pose; robot_localization's SetPose
+*service* needs robot_localization/srv/SetPose, which is not available here, so only the
+topic is offered. tf2 is not available either: with ``publish_tf`` the transform is not
+broadcast (a warning says so); the pose is on the topic.
 """
 
 from __future__ import annotations
@@ -200,6 +202,14 @@ class FusionNode(Node):
             message="measurements rejected" if bad else "ok",
             values=[KeyValue(key=k, value=str(v)) for k, v in stats.items()])
         arr = DiagnosticArray(status=[status])
+        heading = self.core.heading
+        if heading is not None:  # the heading filter's own figures (docs/fusion.md)
+            summary = heading.summary()
+            arr.status.append(DiagnosticStatus(
+                level=DiagnosticStatus.OK if summary["started"] else DiagnosticStatus.WARN,
+                name=f"{self.get_name()}: heading filter", hardware_id="mario_fusion",
+                message="ok" if summary["started"] else "waiting for the first heading",
+                values=[KeyValue(key=k, value=str(v)) for k, v in summary.items()]))
         arr.header.stamp = self.get_clock().now().to_msg()
         assert self._diag_pub is not None
         self._diag_pub.publish(arr)

@@ -193,6 +193,22 @@ class HeadingBiasFilter:
         """The track's (x, y) in the odom frame (m); None without track states."""
         return None if self._track is None else self.state[self._track:self._track + 2].copy()
 
+    def summary(self) -> dict[str, float | int | bool]:
+        """What an operator reads in /diagnostics: the heading and its σ, the AHRS's
+        current yaw error b_a, each rate source's bias, and the fixes used and refused."""
+        out: dict[str, float | int | bool] = {
+            "started": self.started,
+            "heading_rad": self.heading_rad,
+            "heading_sigma_rad": math.sqrt(self.heading_variance),
+            "ahrs_error_rad": float(self.state[_BIAS_A]),
+        }
+        for sensor in self._rate_index:
+            out[f"rate_bias_radps.{sensor}"] = self.rate_bias(sensor)
+        if self._track is not None:
+            out["fixes_used"] = self.fixes_used
+            out["fixes_rejected"] = self.fixes_rejected
+        return out
+
     def _predict(self, time_s: float) -> None:
         dt = time_s - self.time_s
         if dt <= 0.0:
@@ -408,6 +424,26 @@ class HeadingModelBank:
     def rate_bias(self, sensor: str) -> float:
         """The weighted estimate of a rate source's bias (rad/s)."""
         return float(self.probabilities @ [f.rate_bias(sensor) for f in self.filters])
+
+    def summary(self) -> dict[str, float | int | bool]:
+        """The weighted figures of :meth:`HeadingBiasFilter.summary`, the general filter's
+        fix counts, and each hypothesis's probability."""
+        general = self.filters[0].summary()
+        out: dict[str, float | int | bool] = {
+            "started": self.started,
+            "heading_rad": self.heading_rad,
+            "heading_sigma_rad": math.sqrt(self.heading_variance),
+            "ahrs_error_rad": float(self.probabilities
+                                    @ [f.state[_BIAS_A] for f in self.filters]),
+        }
+        for key in general:
+            if key.startswith("rate_bias_radps."):
+                out[key] = self.rate_bias(key.removeprefix("rate_bias_radps."))
+            elif key.startswith("fixes_"):
+                out[key] = general[key]
+        out["probability.general"] = float(self.probabilities[0])
+        out[f"probability.{self.config.exact_rate_source}_exact"] = float(self.probabilities[1])
+        return out
 
     def add_rate(self, sensor: str, stamp_s: float, rate_radps: float,
                  stated_variance: float = 0.0,

@@ -60,7 +60,12 @@ def test_node_fuses_odometry_and_imu_over_dds(tmp_path: Path, ros_domain: int,
     from sensor_msgs.msg import Imu
 
     log = tmp_path / "node.log"
-    proc = _start(_params(tmp_path), ros_domain, log)
+    heading_bias = {"heading_source": "imu0", "rate_sources": ["odom0", "imu0"],
+                    "rate_noise": [0.011, 0.004], "rate_bias_walk": [1e-7, 2.7e-8],
+                    "rate_bias_sigma": [0.003, 0.002], "exact_rate_source": "odom0",
+                    "exact_rate_noise": 0.002}
+    proc = _start(_params(tmp_path, heading_bias=heading_bias, imu0_relative=True), ros_domain,
+                  log)
     node, executor = dds_driver
     try:
         odom_pub = node.create_publisher(Odometry, "/wheel/odom", 10)
@@ -146,6 +151,15 @@ def test_node_fuses_odometry_and_imu_over_dds(tmp_path: Path, ros_domain: int,
                   for kv in st.values}
         assert "nan" in values.get("invalid", ""), values
         assert any(st.level == DiagnosticStatus.WARN for arr in diagnostics for st in arr.status)
+        # The heading filter's own status: started, both hypotheses, a finite heading σ.
+        heading = [st for arr in diagnostics for st in arr.status
+                   if st.name.endswith(": heading filter")]
+        assert heading, [st.name for arr in diagnostics for st in arr.status]
+        hv = {kv.key: kv.value for kv in heading[-1].values}
+        assert hv["started"] == "True" and heading[-1].level == DiagnosticStatus.OK, hv
+        p = float(hv["probability.general"]) + float(hv["probability.odom0_exact"])
+        assert p == pytest.approx(1.0) and 0.0 < float(hv["heading_sigma_rad"]) < 0.1, hv
+        assert abs(float(hv["heading_rad"])) < 0.05, hv  # the base drove straight
     finally:
         rc = _stop(proc)
     text = log.read_text()

@@ -373,6 +373,22 @@ def test_turn_noise_lets_the_ahrs_correct_a_turn_the_wheels_got_wrong() -> None:
 
 # ---- the GPS track in the heading filter (track_source / fix_source) ------------------
 
+def test_the_summary_says_which_hypothesis_won_and_what_it_learned() -> None:
+    """What /diagnostics carries: after a minute of 3 mrad/s wheel bias the bank's summary
+    names the general hypothesis, the learned bias, and the filter's own heading figures."""
+    t, _, wheels, ahrs = _drive(300.0, 0.003, 0)
+    _, _, bank = _run_bank(t, wheels, ahrs)
+    summary = bank.summary()
+    assert summary["started"] is True
+    assert summary["probability.general"] > 0.99
+    assert summary["probability.odom0_exact"] < 0.01
+    assert summary["rate_bias_radps.odom0"] == pytest.approx(0.003, abs=1.5e-3)
+    assert summary["heading_rad"] == bank.heading_rad
+    assert summary["heading_sigma_rad"] == pytest.approx(math.sqrt(bank.heading_variance))
+    assert abs(summary["ahrs_error_rad"]) < 4 * AHRS.yaw_error_rad
+    assert "fixes_used" not in summary  # no track states configured
+
+
 def _track_config(**extra: object) -> HeadingBiasConfig:
     config = parse_heading_bias({
         "heading_bias.heading_source": "imu0", "heading_bias.rate_sources": ["odom0"],
@@ -454,6 +470,7 @@ def test_a_fix_far_off_the_track_is_refused_and_changes_nothing() -> None:
     psi, P = hb.heading_rad, hb.covariance.copy()
     assert not hb.add_fix(99 / RATE_HZ, np.array([0.0, 5.0]), np.eye(2) * 0.015 ** 2)
     assert hb.fixes_rejected == 1
+    assert (hb.summary()["fixes_used"], hb.summary()["fixes_rejected"]) == (100, 1)
     assert hb.heading_rad == psi
     np.testing.assert_array_equal(hb.covariance, P)
 
@@ -481,8 +498,9 @@ def test_bad_track_parameters_are_refused(extra: dict[str, object], words: str) 
         parse_heading_bias(given, ["odom0", "odom1", "imu0"])
 
 
-def _alley_records(seed: int) -> list[object]:
-    """:func:`_alley`'s drive as records: VO odometry, the AHRS, and /odometry/gps."""
+def _alley_records(seed: int, fix_offset_m: float = 0.0) -> list[object]:
+    """:func:`_alley`'s drive as records: VO odometry, the AHRS, and /odometry/gps (its
+    fixes ``fix_offset_m`` to the north of the track after the alley)."""
     rng = np.random.default_rng(seed)
     records: list[object] = []
     for k in range(int(170 * RATE_HZ)):
@@ -501,10 +519,34 @@ def _alley_records(seed: int) -> list[object]:
             orientation_covariance=np.eye(3) * 3.6e-5))
         if (t < 2.0 or t >= 160.0) and k % 10 == 0:
             records.append(OdometryMeasurement(
-                "odom1", t + 2e-4, position_m=np.array([x, 0.0, 0.0]) + np.r_[
+                "odom1", t + 2e-4, position_m=np.array([
+                    x, fix_offset_m if t >= 160.0 else 0.0, 0.0]) + np.r_[
                     rng.normal(0.0, 0.015, 2), 0.0],
                 pose_covariance=np.diag([2.25e-4, 2.25e-4, 1e6, 1e6, 1e6, 1e6])))
     return records
+
+
+def _alley_params(**heading_extra: object) -> dict[str, object]:
+    return _params(**{
+        "odom0": "/vo/odom", "odom0_differential": True,
+        "odom0_config": [True, True] + [False] * 13,
+        "odom1": "/odometry/gps", "odom1_config": [True, True] + [False] * 13,
+        "heading_bias": {"heading_source": "imu0", "rate_sources": ["odom0"],
+                         "rate_noise": [0.004], "rate_bias_walk": [1e-8],
+                         "rate_bias_sigma": [0.0005], **heading_extra}})
+
+
+def test_the_fix_source_is_still_the_ekfs_absolute_position() -> None:
+    """The heading filter's fix source stays an absolute x, y source of the EKF: the
+    alley's heading error leaves the fused track over a metre north of the line, and fixes
+    0.3 m north of it after the alley pull the fused position there, as they do without
+    track states (the heading filter gets a copy of each fix, it does not take them)."""
+    for extra in ({"track_source": "odom0", "fix_source": "odom1"}, {}):
+        config = parse_params(_alley_params(**extra))
+        times, states, _ = run_filter(config, _alley_records(0, fix_offset_m=0.3))
+        y_before, y_after = np.interp([159.0, 169.0], times, states[:, 1])
+        assert y_before > 1.0, extra  # dead reckoned with the AHRS 30 mrad off
+        assert y_after == pytest.approx(0.3, abs=0.05), extra
 
 
 def test_the_fusion_core_gives_the_fixes_to_the_heading_filter() -> None:
@@ -513,14 +555,7 @@ def test_the_fusion_core_gives_the_fixes_to_the_heading_filter() -> None:
     track = {"track_source": "odom0", "fix_source": "odom1"}
     yaws = []
     for extra in (track, {}):
-        params = _params(**{
-            "odom0": "/vo/odom", "odom0_differential": True,
-            "odom0_config": [True, True] + [False] * 13,
-            "odom1": "/odometry/gps", "odom1_config": [True, True] + [False] * 13,
-            "heading_bias": {"heading_source": "imu0", "rate_sources": ["odom0"],
-                             "rate_noise": [0.004], "rate_bias_walk": [1e-8],
-                             "rate_bias_sigma": [0.0005], **extra}})
-        config = parse_params(params)
+        config = parse_params(_alley_params(**extra))
         assert config.heading_bias is not None and not config.unknown_parameters
         times, states, _ = run_filter(config, _alley_records(0))
         yaws.append(np.interp([150.0, 162.0], times, states[:, 5]))
