@@ -119,9 +119,24 @@ def _fusion_config(name: str) -> Any:
 
 
 def _vo_replaced(records: list[Any], sensor: str, track: Trajectory) -> list[Any]:
-    """``records`` with ``sensor``'s odometry replaced by ``track`` (see _track_records)."""
-    others = [r for r in records if getattr(r, "sensor", None) != sensor]
-    return others + _track_records(track, sensor, records)
+    """``records`` with ``sensor``'s odometry replaced by ``track`` (see _track_records).
+
+    A track sample at a record's own stamp takes that record's place, so a tie in arrival
+    time with another source's record of the same tick stays on the side it was: the
+    heading filter takes a late VO sample differently before and after the AHRS sample it
+    ties with (docs/drift.md, *Fourth field experiment*). Track samples at other stamps
+    follow, for the caller's sort by arrival."""
+    new = _track_records(track, sensor, records)
+    at_stamp = {r.stamp_s: r for r in new}
+    out: list[Any] = []
+    used: set[float] = set()
+    for r in records:
+        if getattr(r, "sensor", None) != sensor:
+            out.append(r)
+        elif r.stamp_s in at_stamp and r.stamp_s not in used:
+            out.append(at_stamp[r.stamp_s])
+            used.add(r.stamp_s)
+    return out + [r for r in new if r.stamp_s not in used]
 
 
 def _track_records(track: Trajectory, sensor: str, template: list[Any]) -> list[Any]:
@@ -138,7 +153,8 @@ def _track_records(track: Trajectory, sensor: str, template: list[Any]) -> list[
         src = tpl[int(j[k])]
         t = float(track.t_s[k])
         lag = (src.received_s - src.stamp_s) if src.received_s is not None else 0.0
-        recs.append(replace(src, stamp_s=t, received_s=t + lag,
+        received = src.received_s if t == src.stamp_s else t + lag  # exact: no reordering
+        recs.append(replace(src, stamp_s=t, received_s=received,
                             position_m=track.xyz[k].copy(),
                             orientation_xyzw=track.quat_xyzw[k].copy()))
     return recs

@@ -55,3 +55,25 @@ def test_eval_drift_scores_raw_corrected_and_filtered_with_the_default_model():
     for key in ("vo", "vo_corrected", "vo_corrected_filtered"):
         assert np.isfinite(r[key]["rmse_3d_m"]) and r[key]["rmse_3d_m"] < 0.5
     assert r["distance_m"] == pytest.approx(4.0, rel=0.15)  # a 1 m crab square
+
+
+def test_the_vo_track_given_back_to_the_fusion_chain_keeps_its_place_in_arrival_order():
+    """Table 8.1's chains swap the bag's /vo/odom for another track. Given VO's own track,
+    every record must be where it was: the heading filter takes a late VO sample differently
+    before and after the AHRS sample of its tick, and appending the swapped records after
+    their tick's others made one field drive's chain 2.13 % instead of 0.23 %."""
+    from mario_tools.drift_data import (
+        _bag_records,
+        _sorted,
+        _vo_replaced,
+        fused_trajectory,
+        read_drive,
+    )
+
+    log = read_drive(str(BAG))
+    records = _sorted(list(_bag_records(str(BAG), "svo_wo_imu")))
+    swapped = _sorted(_vo_replaced(records, "odom0", log.vo))
+    key = [(getattr(r, "sensor", None), r.stamp_s, r.received_s) for r in records]
+    assert [(getattr(r, "sensor", None), r.stamp_s, r.received_s) for r in swapped] == key
+    raw, again = fused_trajectory(BAG, None), fused_trajectory(BAG, log.vo)
+    np.testing.assert_allclose(again.xyz, raw.xyz, atol=1e-3)
