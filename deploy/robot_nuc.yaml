@@ -9,7 +9,4 @@ nodes:
   hw:     {node: hw, params_file: mario_hw/config/hw.yaml, respawn: true, respawn_delay_s: 2.0}
   joy:    {node: joy, name: joy_node, params_file: mario_teleop/config/teleop.yaml, respawn: true, respawn_delay_s: 2.0}
   base:   {node: base, params_file: mario_base/config/base.yaml}
-  # robot_localization's parameters only: the heading filter of svo_wo_imu.yaml takes a VO
-  # sample that arrives late (always, from the Jetson) badly (docs/fusion.md, *A late VO
-  # sample in a turn*); this file does not.
-  fusion: {node: fusion, params_file: mario_fusion/config/svo_wo_imu_rl.yaml}
+  fusion: {node: fusion, params_file: mario_fusion/config/svo_wo_imu.yaml}

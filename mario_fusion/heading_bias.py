@@ -317,6 +317,13 @@ class HeadingBiasFilter:
         if not (self.started and math.isfinite(rate_radps) and math.isfinite(stated_variance)):
             return
         self._predict(stamp_s)
+        # A sample stamped before the filter's time (late: VO answers a pair after the AHRS
+        # sample of a later tick, a driver's odometry may follow the IMU's) is the source's
+        # mean rate up to now: its increment spans the filter's time since the source's
+        # previous sample, the span its clone covers. Taken over its own stamps it was
+        # compared with the heading's change over another span, and in a turn the biases
+        # took the difference (docs/fusion.md, *A late VO sample in a turn*).
+        stamp_s = max(stamp_s, self.time_s)
         clone = self._clone_index[sensor]
         dt = stamp_s - self._clone_time[sensor]
         if dt > 0.0:  # the first sample (NaN) and a repeated stamp only start the clone

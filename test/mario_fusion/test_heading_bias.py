@@ -563,3 +563,31 @@ def test_the_fusion_core_gives_the_fixes_to_the_heading_filter() -> None:
     assert in_alley == pytest.approx(plain_in_alley, abs=1e-3)  # no fix in the alley
     assert abs(in_alley) > 0.01
     assert abs(out) < 0.3 * abs(plain_out)
+
+
+def test_a_late_rate_sample_spans_the_filters_time_since_the_previous_one() -> None:
+    """VO in a steady 0.5 rad/s turn, every other frame handed over one AHRS tick late
+    (after the heading sample of the tick it arrives in), the gyro on time. A late frame
+    is VO's mean rate up to now: taken over its own stamps it was compared with the
+    heading's change over a span 20 ms longer or shorter, 10 mrad off at this rate, ten
+    times VO's stated noise per frame, and the filter put the difference into the rate
+    biases (docs/fusion.md, *A late VO sample in a turn*)."""
+    config = parse_heading_bias({
+        "heading_bias.heading_source": "imu0", "heading_bias.rate_sources": ["odom0", "imu0"],
+        "heading_bias.rate_noise": [0.001, 0.004], "heading_bias.rate_bias_walk": [1e-8, 2.7e-8],
+        "heading_bias.rate_bias_sigma": [0.0005, 0.002]}, ["odom0", "imu0"])
+    assert config is not None
+    hb = HeadingBiasFilter(config)
+    rng = np.random.default_rng(0)
+    w, errors = 0.5, []
+    for k in range(int(20 * RATE_HZ)):
+        t = k / RATE_HZ
+        if k % 10 == 0 and k:
+            hb.add_rate("odom0", t, w)                      # on time: before the heading
+        hb.add_rate("imu0", t, w + rng.normal(0.0, 0.004))
+        hb.add_heading(t, w * t + rng.normal(0.0, AHRS.yaw_noise_rad))
+        if k % 10 == 6:
+            hb.add_rate("odom0", t - 1.0 / RATE_HZ, w)      # stamped a tick ago: late
+        errors.append(hb.heading_rad - ((w * t + math.pi) % (2 * math.pi) - math.pi))
+    assert _rms(np.array(errors)) < 0.002
+    assert abs(hb.rate_bias("odom0")) < 3e-4
