@@ -196,12 +196,7 @@ class HeadingBiasFilter:
     def summary(self) -> dict[str, float | int | bool]:
         """What an operator reads in /diagnostics: the heading and its σ, the AHRS's
         current yaw error b_a, each rate source's bias, and the fixes used and refused."""
-        out: dict[str, float | int | bool] = {
-            "started": self.started,
-            "heading_rad": self.heading_rad,
-            "heading_sigma_rad": math.sqrt(self.heading_variance),
-            "ahrs_error_rad": float(self.state[_BIAS_A]),
-        }
+        out = _summary_head(self, float(self.state[_BIAS_A]))
         for sensor in self._rate_index:
             out[f"rate_bias_radps.{sensor}"] = self.rate_bias(sensor)
         if self._track is not None:
@@ -436,13 +431,8 @@ class HeadingModelBank:
         """The weighted figures of :meth:`HeadingBiasFilter.summary`, the general filter's
         fix counts, and each hypothesis's probability."""
         general = self.filters[0].summary()
-        out: dict[str, float | int | bool] = {
-            "started": self.started,
-            "heading_rad": self.heading_rad,
-            "heading_sigma_rad": math.sqrt(self.heading_variance),
-            "ahrs_error_rad": float(self.probabilities
-                                    @ [f.state[_BIAS_A] for f in self.filters]),
-        }
+        out = _summary_head(self, float(self.probabilities
+                                        @ [f.state[_BIAS_A] for f in self.filters]))
         for key in general:
             if key.startswith("rate_bias_radps."):
                 out[key] = self.rate_bias(key.removeprefix("rate_bias_radps."))
@@ -473,6 +463,13 @@ class HeadingModelBank:
         w = np.maximum(w, self.config.min_probability)
         self.probabilities = w / w.sum()
         return self.heading_rad, self.heading_variance
+
+
+def _summary_head(h: HeadingBiasFilter | HeadingModelBank,
+                  ahrs_error_rad: float) -> dict[str, float | int | bool]:
+    """The figures every summary starts with."""
+    return {"started": h.started, "heading_rad": h.heading_rad,
+            "heading_sigma_rad": math.sqrt(h.heading_variance), "ahrs_error_rad": ahrs_error_rad}
 
 
 def heading_filter(config: HeadingBiasConfig) -> HeadingBiasFilter | HeadingModelBank:

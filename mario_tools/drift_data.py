@@ -122,10 +122,9 @@ def _vo_replaced(records: list[Any], sensor: str, track: Trajectory) -> list[Any
     """``records`` with ``sensor``'s odometry replaced by ``track`` (see _track_records).
 
     A track sample at a record's own stamp takes that record's place, so a tie in arrival
-    time with another source's record of the same tick stays on the side it was: the
-    heading filter takes a late VO sample differently before and after the AHRS sample it
-    ties with (docs/drift.md, *Fourth field experiment*). Track samples at other stamps
-    follow, for the caller's sort by arrival."""
+    time with another source's record of the same tick stays on the side it was and the
+    chain sees the drive's own order (docs/drift.md, *Fourth field experiment*). Track
+    samples at other stamps follow, for the caller's sort by arrival."""
     new = _track_records(track, sensor, records)
     at_stamp = {r.stamp_s: r for r in new}
     out: list[Any] = []
