@@ -17,6 +17,11 @@ Time rules (documented in docs/fusion.md):
   older than that it is dropped and counted as ``too_old``); without it, it is fused at
   the filter's current time without prediction (robot_localization's behaviour) and
   counted as ``late``.
+* The heading filter (``heading_bias.*``) keeps its own log of the last
+  ``_HEADING_HISTORY_S`` seconds of inputs: a late rate sample goes back to its place in
+  stamp order and the later inputs are taken again, whatever ``smooth_lagged_data`` says
+  (counted as ``heading_refiltered``); older than the log it is dropped
+  (``heading_too_old``).
 * No measurement for ``sensor_timeout`` seconds: the state is predicted to ``now``.
 * Invalid records (NaN, non-positive-definite covariance, missing transform) are never
   fused; each is counted by reason and the last reason is kept for the log.
@@ -66,6 +71,10 @@ _TIME_EPS_S = 1e-9
 #: Rate samples the heading filter holds for the next heading sample, at most (beyond:
 #: the oldest goes in at once, so a silent AHRS cannot grow the buffer).
 _MAX_PENDING_RATES = 500
+#: s of the heading filter's inputs kept to re-filter a late sample in stamp order.
+_HEADING_HISTORY_S = 1.0
+#: The heading filter's log names the heading source's yaw samples so (its rates by name).
+_HEADING = "heading"
 #: s of silence after which a source without ``<src>_timeout`` counts as silent.
 _DEFAULT_SILENCE_S = 1.0
 #: Planar rates coast this many timeouts on a silent source before they are held.
@@ -84,6 +93,10 @@ class FusionStats:
     late: int = 0
     too_old: int = 0
     refiltered: int = 0
+    #: Heading-filter samples taken back to their place in stamp order, and those older than
+    #: its log (dropped).
+    heading_refiltered: int = 0
+    heading_too_old: int = 0
     before_set_pose: int = 0
     resets: int = 0
     timeouts: int = 0
@@ -263,6 +276,9 @@ class FusionCore:
         self._heading_pending: list[tuple[float, str, int, tuple[Any, ...]]] = []
         self._pending_count = itertools.count()  # ties of stamp and source keep arrival order
         self._heading_stamp_s = -math.inf
+        #: The heading filter's inputs in the order applied, each with the filter as it was
+        #: before it: (order stamp, stamp, sensor, payload, snapshot).
+        self._heading_log: deque[tuple[float, float, str, tuple[Any, ...], Any]] = deque()
 
     def reset(self) -> None:
         """Forget everything (time jumped backwards): state, queue, history, relative zeros."""
@@ -335,11 +351,13 @@ class FusionCore:
     def _heading_filter(self, record: AnyMeasurement, parts: list[Measurement]) -> None:
         """Feed the heading filter; put its heading in place of the AHRS's relative yaw.
 
-        Runs on records the front end accepted (the EKF's re-filtering of lagged data does
-        not rewind it; docs/fusion.md). A rate sample stamped at or after the last heading
-        sample waits for the next one, and goes in before it in stamp order: so which of
-        two records of the same tick arrived first (the wheels' or the IMU's) does not
-        change the heading handed to the EKF, and same-seed drives agree.
+        Runs on records the front end accepted. A rate sample stamped at or after the last
+        heading sample waits for the next one, and goes in before it in stamp order: so
+        which of two records of the same tick arrived first (the wheels' or the IMU's) does
+        not change the heading handed to the EKF, and same-seed drives agree. One stamped
+        before the last heading sample (late) is re-filtered in its place
+        (:meth:`_refilter_heading`); the EKF's own re-filtering does not rewind the
+        heading filter, which keeps its own log.
         """
         hb = self.heading
         assert hb is not None
@@ -359,7 +377,7 @@ class FusionCore:
         if payload is not None:
             stamp = float(record.stamp_s)
             if stamp < self._heading_stamp_s:
-                self._give_heading_filter(name, stamp, payload)  # late: at once
+                self._refilter_heading(name, stamp, payload)  # late
             else:
                 heapq.heappush(self._heading_pending,
                                (stamp, name, next(self._pending_count), payload))
@@ -372,7 +390,9 @@ class FusionCore:
                 while self._heading_pending and self._heading_pending[0][0] < m.time_s:
                     self._give_oldest_pending()
                 self._heading_stamp_s = m.time_s
-                psi, var = hb.add_heading(m.time_s, float(m.z[YAW]))
+                filtered = self._give_heading_filter(_HEADING, m.time_s, (float(m.z[YAW]),))
+                assert filtered is not None
+                psi, var = filtered
                 m.z[YAW] = psi
                 m.covariance[YAW, :] = 0.0
                 m.covariance[:, YAW] = 0.0
@@ -383,15 +403,50 @@ class FusionCore:
         stamp, sensor, _, payload = heapq.heappop(self._heading_pending)
         self._give_heading_filter(sensor, stamp, payload)
 
-    def _give_heading_filter(self, sensor: str, stamp_s: float,
-                             payload: tuple[Any, ...]) -> None:
+    def _give_heading_filter(self, sensor: str, stamp_s: float, payload: tuple[Any, ...],
+                             order_s: float | None = None) -> tuple[float, float] | None:
+        """One input to the heading filter (``sensor``: a rate or fix source, or
+        ``_HEADING`` for the heading source's yaw), logged with the filter as it was before
+        it; after a heading sample, the filter's (ψ, Var ψ)."""
         hb = self.heading
         assert hb is not None
+        log = self._heading_log
+        order = stamp_s if order_s is None else order_s
+        log.append((order, stamp_s, sensor, payload, hb.snapshot()))
+        while log and log[0][0] < order - _HEADING_HISTORY_S:
+            log.popleft()
+        if sensor == _HEADING:
+            return hb.add_heading(stamp_s, *payload)
         if sensor == hb.config.fix_source:
             hb.add_fix(stamp_s, *payload)
         else:
             rate, variance, velocity = payload
             hb.add_rate(sensor, stamp_s, rate, variance, velocity)
+        return None
+
+    def _refilter_heading(self, sensor: str, stamp_s: float, payload: tuple[Any, ...]) -> None:
+        """A sample stamped before the last heading sample (it arrived late): the filter
+        goes back to before the first input stamped after it, takes it, and takes the later
+        inputs again, so it sees every input in stamp order (the headings already handed to
+        the EKF stay as they were). Older than the log, it is dropped and counted, as the
+        EKF drops a measurement older than its history: taken now, its increment would be
+        compared with the heading's change over another span (docs/fusion.md, *Late samples
+        in stamp order*); the source's next sample spans the gap."""
+        log = self._heading_log
+        if not log or log[0][0] > stamp_s:
+            self.stats.heading_too_old += 1
+            return
+        self.stats.heading_refiltered += 1
+        hb = self.heading
+        assert hb is not None
+        later: list[tuple[float, float, str, tuple[Any, ...], Any]] = []
+        while log and log[-1][0] > stamp_s:
+            later.append(log.pop())
+        if later:
+            hb.restore(later[-1][4])
+        self._give_heading_filter(sensor, stamp_s, payload)
+        for order, stamp, name, data, _ in reversed(later):
+            self._give_heading_filter(name, stamp, data, order_s=order)
 
     def _invalid(self, reason: str, message: str) -> None:
         self.stats.invalid[reason] = self.stats.invalid.get(reason, 0) + 1

@@ -167,7 +167,7 @@ class FusionNode(Node):
             if count > self._reported.get(key, 0):
                 log.debug(f"{part}: beyond its Mahalanobis threshold ({count} so far)")
                 self._reported[key] = count
-        for name in ("too_old", "out_of_order", "late"):
+        for name in ("too_old", "out_of_order", "late", "heading_too_old"):
             count = getattr(stats, name)
             if count > self._reported.get(name, 0):
                 text = f"{count} measurements {name.replace('_', ' ')} so far (see docs/fusion.md)"

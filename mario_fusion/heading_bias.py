@@ -133,6 +133,19 @@ class HeadingBiasConfig:
         return (self.heading_source, *(r.sensor for r in self.rate_sources), *fix)
 
 
+@dataclass(frozen=True)
+class _Snapshot:
+    """A :class:`HeadingBiasFilter`'s state, covariance and bookkeeping at one moment."""
+
+    state: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    time_s: float
+    started: bool
+    fixes_used: int
+    fixes_rejected: int
+    clone_time_s: dict[str, float]
+
+
 class HeadingBiasFilter:
     """The linear Kalman filter of the module docstring, fed in arrival order."""
 
@@ -203,6 +216,18 @@ class HeadingBiasFilter:
             out["fixes_used"] = self.fixes_used
             out["fixes_rejected"] = self.fixes_rejected
         return out
+
+    def snapshot(self) -> _Snapshot:
+        """Everything :meth:`restore` needs to put the filter back as it is now."""
+        return _Snapshot(self.state.copy(), self.covariance.copy(), self.time_s, self.started,
+                         self.fixes_used, self.fixes_rejected, dict(self._clone_time))
+
+    def restore(self, snap: _Snapshot) -> None:
+        """Back to a :meth:`snapshot` (to re-filter a late sample in stamp order)."""
+        self.state, self.covariance = snap.state.copy(), snap.covariance.copy()
+        self.time_s, self.started = snap.time_s, snap.started
+        self.fixes_used, self.fixes_rejected = snap.fixes_used, snap.fixes_rejected
+        self._clone_time = dict(snap.clone_time_s)
 
     def _predict(self, time_s: float) -> None:
         dt = time_s - self.time_s
@@ -407,6 +432,16 @@ class HeadingModelBank:
     @property
     def started(self) -> bool:
         return self.filters[0].started
+
+    def snapshot(self) -> tuple[tuple[_Snapshot, ...], NDArray[np.float64]]:
+        """Both filters' snapshots and the probabilities."""
+        return tuple(f.snapshot() for f in self.filters), self.probabilities.copy()
+
+    def restore(self, snap: tuple[tuple[_Snapshot, ...], NDArray[np.float64]]) -> None:
+        """Back to a :meth:`snapshot`."""
+        for f, s in zip(self.filters, snap[0], strict=True):
+            f.restore(s)
+        self.probabilities = snap[1].copy()
 
     @property
     def heading_rad(self) -> float:

@@ -6,6 +6,7 @@ VO sample in a turn*; the heading filter's own test of it is in test_heading_bia
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,7 @@ import pytest
 import yaml
 
 from mario_fusion.config import load_params_file, parse_params
+from mario_fusion.fusion import FusionCore
 from mario_fusion.measurements import ImuMeasurement, OdometryMeasurement
 from mario_fusion.offline import run_filter
 
@@ -84,3 +86,40 @@ def test_the_camera_fusion_files_hold_the_heading_when_vo_arrives_late(name: str
     config = ROOT / "mario_fusion" / "config" / f"{name}.yaml"
     for delay in (0.0, 0.005, 0.03, 0.1):
         assert abs(_final_heading_error(config, delay)) < 0.03, (name, delay)
+
+
+def test_a_late_vo_frame_reaches_the_heading_filter_in_stamp_order():
+    """The fusion core takes a late frame back to where its stamp puts it in the heading
+    filter's inputs and takes the later ones again (docs/fusion.md, *Late samples in stamp
+    order*), so VO up to 150 ms late leaves the filter where VO on time does, to rounding.
+    Taken at its arrival instead, a late frame moved the final heading from −11 to +15 mrad
+    at 30 ms of delay, and the rate biases with it."""
+    config = parse_params(load_params_file(ROOT / "mario_fusion" / "config" / "svo_wo_imu.yaml"))
+    finals = []
+    for delay in (0.0, 0.03, 0.1):
+        records, _ = _drive(delay)
+        core = FusionCore(config)
+        run_filter(config, records, core=core)
+        hb = core.heading
+        assert hb is not None
+        finals.append([hb.heading_rad, *(hb.rate_bias(s) for s in ("odom0", "odom1", "imu0"))])
+        assert (core.stats.heading_refiltered > 0) == (delay > 0)
+        assert core.stats.heading_too_old == 0
+    np.testing.assert_allclose(finals[1:], [finals[0]] * 2, rtol=0.0, atol=1e-9)
+
+
+def test_a_frame_older_than_the_heading_filters_log_is_dropped_and_counted():
+    """VO 0.3 and 0.9 s late, within the second of inputs the core keeps, leaves the heading
+    filter where VO on time does; 1.5 s late, beyond it, each frame is dropped and counted,
+    and the heading holds on the wheels, the gyro and the AHRS. Taken at its arrival, VO
+    0.3 s late put the heading 0.2 rad off, 1.5 s late 1.5 rad."""
+    config = parse_params(load_params_file(ROOT / "mario_fusion" / "config" / "svo_wo_imu.yaml"))
+    on_time, psi = _drive(0.0)
+    for lag, expect_dropped in ((0.3, False), (0.9, False), (1.5, True)):
+        records = sorted((replace(r, received_s=r.stamp_s + lag) if r.sensor == "odom0" else r
+                          for r in on_time), key=lambda r: r.received_s)
+        core = FusionCore(config)
+        run_filter(config, records, core=core)
+        assert core.heading is not None
+        assert (core.stats.heading_too_old > 0) == expect_dropped, lag
+        assert abs((core.heading.heading_rad - psi + math.pi) % (2 * math.pi) - math.pi) < 0.015
