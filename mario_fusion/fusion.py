@@ -160,6 +160,15 @@ def merge_parts(sensor: str, parts: list[Measurement]) -> list[Measurement]:
     return [Measurement(source=sensor, time_s=parts[0].time_s, z=z, covariance=cov, mask=mask)]
 
 
+def _heading_order(sensor: str, stamp_s: float) -> tuple[float, int, str]:
+    """Where an input goes in the heading filter's order, as on-time inputs take it: by
+    stamp; at one stamp the heading sample first (the rates of its tick wait for the next
+    one), then the rates and fixes by source name (the pending queue's order). The order
+    matters at a tie: a fix compared with the track before or after the track source's
+    move to the same stamp is compared with a different position."""
+    return (stamp_s, 0 if sensor == _HEADING else 1, sensor)
+
+
 def _yaw_rate(record: AnyMeasurement, fe: SensorFrontEnd, roll_pitch_rad: tuple[float, float]
               ) -> tuple[float, float] | None:
     """The heading rate a record carries (rad/s) and its variance as the message states it.
@@ -277,8 +286,9 @@ class FusionCore:
         self._pending_count = itertools.count()  # ties of stamp and source keep arrival order
         self._heading_stamp_s = -math.inf
         #: The heading filter's inputs in the order applied, each with the filter as it was
-        #: before it: (order stamp, stamp, sensor, payload, snapshot).
-        self._heading_log: deque[tuple[float, float, str, tuple[Any, ...], Any]] = deque()
+        #: before it: (order, stamp, sensor, payload, snapshot).
+        self._heading_log: deque[tuple[tuple[float, int, str], float, str, tuple[Any, ...],
+                                       Any]] = deque()
 
     def reset(self) -> None:
         """Forget everything (time jumped backwards): state, queue, history, relative zeros."""
@@ -403,17 +413,16 @@ class FusionCore:
         stamp, sensor, _, payload = heapq.heappop(self._heading_pending)
         self._give_heading_filter(sensor, stamp, payload)
 
-    def _give_heading_filter(self, sensor: str, stamp_s: float, payload: tuple[Any, ...],
-                             order_s: float | None = None) -> tuple[float, float] | None:
+    def _give_heading_filter(self, sensor: str, stamp_s: float,
+                             payload: tuple[Any, ...]) -> tuple[float, float] | None:
         """One input to the heading filter (``sensor``: a rate or fix source, or
         ``_HEADING`` for the heading source's yaw), logged with the filter as it was before
         it; after a heading sample, the filter's (ψ, Var ψ)."""
         hb = self.heading
         assert hb is not None
         log = self._heading_log
-        order = stamp_s if order_s is None else order_s
-        log.append((order, stamp_s, sensor, payload, hb.snapshot()))
-        while log and log[0][0] < order - _HEADING_HISTORY_S:
+        log.append((_heading_order(sensor, stamp_s), stamp_s, sensor, payload, hb.snapshot()))
+        while log and log[0][1] < stamp_s - _HEADING_HISTORY_S:
             log.popleft()
         if sensor == _HEADING:
             return hb.add_heading(stamp_s, *payload)
@@ -426,27 +435,29 @@ class FusionCore:
 
     def _refilter_heading(self, sensor: str, stamp_s: float, payload: tuple[Any, ...]) -> None:
         """A sample stamped before the last heading sample (it arrived late): the filter
-        goes back to before the first input stamped after it, takes it, and takes the later
-        inputs again, so it sees every input in stamp order (the headings already handed to
-        the EKF stay as they were). Older than the log, it is dropped and counted, as the
-        EKF drops a measurement older than its history: taken now, its increment would be
-        compared with the heading's change over another span (docs/fusion.md, *Late samples
-        in stamp order*); the source's next sample spans the gap."""
+        goes back to before the first input that comes after it in the order on-time inputs
+        take (:func:`_heading_order`), takes it, and takes the later inputs again, so it
+        sees every input in that order (the headings already handed to the EKF stay as they
+        were). Older than the log, it is dropped and counted, as the EKF drops a
+        measurement older than its history: taken now, its increment would be compared with
+        the heading's change over another span (docs/fusion.md, *Late samples in stamp
+        order*); the source's next sample spans the gap."""
         log = self._heading_log
-        if not log or log[0][0] > stamp_s:
+        if not log or log[0][1] > stamp_s:
             self.stats.heading_too_old += 1
             return
         self.stats.heading_refiltered += 1
         hb = self.heading
         assert hb is not None
-        later: list[tuple[float, float, str, tuple[Any, ...], Any]] = []
-        while log and log[-1][0] > stamp_s:
+        order = _heading_order(sensor, stamp_s)
+        later: list[tuple[tuple[float, int, str], float, str, tuple[Any, ...], Any]] = []
+        while log and log[-1][0] > order:
             later.append(log.pop())
         if later:
             hb.restore(later[-1][4])
         self._give_heading_filter(sensor, stamp_s, payload)
-        for order, stamp, name, data, _ in reversed(later):
-            self._give_heading_filter(name, stamp, data, order_s=order)
+        for _, stamp, name, data, _ in reversed(later):
+            self._give_heading_filter(name, stamp, data)
 
     def _invalid(self, reason: str, message: str) -> None:
         self.stats.invalid[reason] = self.stats.invalid.get(reason, 0) + 1

@@ -591,3 +591,26 @@ def test_a_late_rate_sample_spans_the_filters_time_since_the_previous_one() -> N
         errors.append(hb.heading_rad - ((w * t + math.pi) % (2 * math.pi) - math.pi))
     assert _rms(np.array(errors)) < 0.002
     assert abs(hb.rate_bias("odom0")) < 3e-4
+
+
+def test_a_late_track_sample_is_refiltered_before_the_fix_of_its_stamp() -> None:
+    """The alley with each fix stamped with a VO frame's stamp, VO 30 ms late: the core
+    re-filters each frame where an on-time one goes, before the fix of its stamp (the
+    track moves to the stamp, then the fix is compared with it), so the heading filter ends
+    where it ends with VO on time. Re-filtered after the fix instead, each fix met the
+    track 0.1 s short of it."""
+    config = parse_params(_alley_params(track_source="odom0", fix_source="odom1"))
+    on_time = [replace(r, stamp_s=r.stamp_s - 2e-4, received_s=r.stamp_s - 2e-4)
+               if r.sensor == "odom1" else replace(r, received_s=r.stamp_s)
+               for r in _alley_records(0)]
+    late = sorted((replace(r, received_s=r.stamp_s + 0.03) if r.sensor == "odom0" else r
+                   for r in on_time), key=lambda r: r.received_s)
+    finals = []
+    for records in (sorted(on_time, key=lambda r: r.received_s), late):
+        core = FusionCore(config)
+        run_filter(config, records, core=core)
+        hb = core.heading
+        assert isinstance(hb, HeadingBiasFilter) and hb.track_m is not None
+        finals.append([hb.heading_rad, *hb.track_m, hb.fixes_used])
+    assert core.stats.heading_refiltered > 0
+    np.testing.assert_allclose(finals[1], finals[0], rtol=0.0, atol=1e-9)
