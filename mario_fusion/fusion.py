@@ -18,7 +18,8 @@ Time rules (documented in docs/fusion.md):
   the filter's current time without prediction (robot_localization's behaviour) and
   counted as ``late``.
 * The heading filter (``heading_bias.*``) keeps its own log of the last
-  ``_HEADING_HISTORY_S`` seconds of inputs: a late rate sample goes back to its place in
+  ``history_length`` seconds of inputs (with ``smooth_lagged_data``; else
+  ``_HEADING_HISTORY_S``): a late rate sample goes back to its place in
   stamp order and the later inputs are taken again, whatever ``smooth_lagged_data`` says
   (counted as ``heading_refiltered``); older than the log it is dropped
   (``heading_too_old``).
@@ -71,7 +72,8 @@ _TIME_EPS_S = 1e-9
 #: Rate samples the heading filter holds for the next heading sample, at most (beyond:
 #: the oldest goes in at once, so a silent AHRS cannot grow the buffer).
 _MAX_PENDING_RATES = 500
-#: s of the heading filter's inputs kept to re-filter a late sample in stamp order.
+#: s of the heading filter's inputs kept to re-filter a late sample in stamp order, where
+#: the config does not smooth lagged data (else its ``history_length``).
 _HEADING_HISTORY_S = 1.0
 #: The heading filter's log names the heading source's yaw samples so (its rates by name).
 _HEADING = "heading"
@@ -259,6 +261,9 @@ class FusionCore:
         self.heading: HeadingBiasFilter | HeadingModelBank | None = (
             heading_filter(config.heading_bias) if config.heading_bias is not None else None)
         self.stats = FusionStats()
+        self._heading_history_s = (
+            config.history_length_s if config.smooth_lagged_data and config.history_length_s > 0
+            else _HEADING_HISTORY_S)
         self._seq = itertools.count()
         self._observes = {s.name: _observed_members(s) for s in config.sensors if any(s.mask)}
         #: ("silent" | "back", source, seconds): for the node to log once each, then drained.
@@ -422,7 +427,7 @@ class FusionCore:
         assert hb is not None
         log = self._heading_log
         log.append((_heading_order(sensor, stamp_s), stamp_s, sensor, payload, hb.snapshot()))
-        while log and log[0][1] < stamp_s - _HEADING_HISTORY_S:
+        while log and log[0][1] < stamp_s - self._heading_history_s:
             log.popleft()
         if sensor == _HEADING:
             return hb.add_heading(stamp_s, *payload)
