@@ -17,6 +17,9 @@ Applied to each rendered frame, with the frame's metric depth and the camera's m
   streak the pixel is averaged along.
 - **noise that grows in the dark**: per-pixel std g·(σ₀ + σ_dark·(1 − L/255)), with the
   exposure gain g and the pre-gain brightness L.
+- **a lens the calibration did not quite undo** (:class:`LensResidual`): a radial
+  distortion k₁ left in the "rectified" images, which VO, trusting the published pinhole,
+  does not know about. Off in every preset: its size must come from the real camera.
 """
 
 from __future__ import annotations
@@ -258,3 +261,37 @@ def sharpness(img: NDArray[np.uint8] | NDArray[np.float32]) -> float:
     """Variance of the Laplacian: falls as an image blurs."""
     grey = img if img.ndim == 2 else cv2.cvtColor(np.asarray(img, np.uint8), cv2.COLOR_RGB2GRAY)
     return float(cv2.Laplacian(np.asarray(grey, np.float32), cv2.CV_32F).var())
+
+
+class LensResidual:
+    """A radial distortion left in a rectified image: the point the pinhole puts at
+    normalised (x, y) = ((u − c_u)/f, (v − c_v)/f) appears at (x, y)·(1 + k₁r²), r² = x² + y².
+
+    The maps are built once (the first-order inverse, (x, y)·(1 − k₁r²), sampled
+    bilinearly); :meth:`apply` costs one ``cv2.remap`` per image. docs/vo.md, *libviso2's
+    residual weights*, is why it exists: the twin's exact pinhole is the one place it differs
+    from a real camera where VO's edge weights matter.
+    """
+
+    def __init__(self, width: int, height: int, f_px: float, cu_px: float, cv_px: float,
+                 k1: float) -> None:
+        self.k1 = k1
+        u, v = np.meshgrid(np.arange(width, dtype=np.float64),
+                           np.arange(height, dtype=np.float64))
+        x, y = (u - cu_px) / f_px, (v - cv_px) / f_px
+        scale = 1.0 - k1 * (x * x + y * y)
+        self._map_u = (cu_px + f_px * x * scale).astype(np.float32)
+        self._map_v = (cv_px + f_px * y * scale).astype(np.float32)
+
+    @property
+    def corner_shift_px(self) -> float:
+        """The largest displacement in the image (at a corner), px."""
+        h, w = self._map_u.shape
+        u, v = np.meshgrid(np.arange(w), np.arange(h))
+        return float(np.hypot(self._map_u - u, self._map_v - v).max())
+
+    def apply(self, img: NDArray[np.float32] | NDArray[np.uint8]
+              ) -> NDArray[np.float32] | NDArray[np.uint8]:
+        """The image as the lens shows it."""
+        return cv2.remap(img, self._map_u, self._map_v, cv2.INTER_LINEAR,
+                         borderMode=cv2.BORDER_REPLICATE)

@@ -73,6 +73,7 @@ class Conditions:
     exposure_time_s: float = 0.0              # motion blur: streak = image speed × exposure
     auto_exposure_tau_s: float = 0.0          # exposure gain follows brightness with this lag
     dark_noise_std: float = 0.0               # extra noise std (grey levels) at full darkness
+    lens_distortion_k1: float = 0.0           # radial distortion left after rectification
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -86,6 +87,10 @@ class Conditions:
             raise SimConfigError(msg)
         if self.servo_zero_offset_max_deg > 10 or self.servo_backlash_deg > 10:
             msg = "servo zero offsets and backlash over 10 deg are not an assembly error"
+            raise SimConfigError(msg)
+        if self.lens_distortion_k1 > 0.02:
+            msg = (f"lens_distortion_k1 {self.lens_distortion_k1} is over 0.02: not what a "
+                   "calibration leaves (0.002 moves a VGA corner by about 1 px)")
             raise SimConfigError(msg)
         if self.light_variation >= 1:
             msg = f"light_variation must be < 1 (a fraction), got {self.light_variation}"
@@ -103,7 +108,8 @@ class Conditions:
     def camera_effects(self) -> bool:
         """True when any light or camera effect is on."""
         return (self.sun_shadows > 0 or self.light_variation > 0 or self.exposure_time_s > 0
-                or self.auto_exposure_tau_s > 0 or self.dark_noise_std > 0)
+                or self.auto_exposure_tau_s > 0 or self.dark_noise_std > 0
+                or self.lens_distortion_k1 > 0)
 
 
 #: What each preset changes from the ideal defaults (docs/sim.md gives the reasons).

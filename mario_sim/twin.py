@@ -403,12 +403,16 @@ class Twin:
         self._exposure = fx.AutoExposure(c.auto_exposure_tau_s)
         self._rays = fx.pixel_rays(cam.width_px, cam.height_px, cam.f_px, cam.cu_px, cam.cv_px)
         self._far_m = 0.9 * self.physics.model.vis.map.zfar * self.physics.model.stat.extent
+        self._lens = (fx.LensResidual(cam.width_px, cam.height_px, cam.f_px, cam.cu_px,
+                                      cam.cv_px, c.lens_distortion_k1)
+                      if c.lens_distortion_k1 > 0 else None)
         #: last frame's effect figures (exposure gain, sun scale, blur streak px), for reports
         self.camera_state: dict[str, float] = {}
 
     def _stereo_with_effects(self, capture: StereoCapture
                              ) -> tuple[NDArray[np.uint8], NDArray[np.uint8]]:
-        """Shade, light along the route, lagging auto-exposure, motion blur and noise."""
+        """Shade, light along the route, lagging auto-exposure, motion blur, the lens's
+        residual distortion and noise."""
         c, cam = self.conditions, self.camera
         assert cam is not None
         images, depths = self.physics.render_capture(capture, depth=True)
@@ -446,6 +450,8 @@ class Twin:
                 streak = max(streak, float(np.percentile(np.hypot(du, dv), 95)))
                 img = (fx.motion_blur(img, du, dv) if img.ndim == 2 else np.stack(
                     [fx.motion_blur(img[..., k], du, dv) for k in range(3)], -1))
+            if self._lens is not None:
+                img = self._lens.apply(img)
             sigma = fx.noise_sigma(rad, gain, self.params.image_noise_std, c.dark_noise_std)
             img = img + sigma * fx.pixel_noise(self._image_rng, img.shape)
             out.append(np.clip(img, 0, 255).astype(np.uint8))

@@ -11,7 +11,9 @@ import pytest
 
 from mario_description.worlds import Tree, make_world
 from mario_sim import camera_effects as fx
+from mario_sim import conditions as cnd
 from mario_sim.camera_model import preset
+from mario_sim.errors import SimConfigError
 from mario_sim.physics import MarioPhysics
 from mario_sim.twin import Twin, TwinParams
 
@@ -167,3 +169,48 @@ def test_field_camera_frames_differ_from_ideal_only_by_the_effects():
     # same scene, similar brightness (auto-exposure settled), but shaded patches differ
     assert abs(frames["field"].mean() - frames["ideal"].mean()) < 25
     assert np.mean(np.abs(frames["field"] - frames["ideal"])) > 1.0
+
+
+def test_the_lens_residual_moves_a_point_radially_by_k1_r_cubed_and_leaves_the_centre():
+    """A bright dot drawn where the pinhole puts a point appears where (x, y)·(1 + k₁r²)
+    puts it (to a tenth of a pixel, by the intensity centroid); at the principal point it
+    does not move."""
+    k1 = 0.002
+    lens = fx.LensResidual(CAM.width_px, CAM.height_px, CAM.f_px, CAM.cu_px, CAM.cv_px, k1)
+    u, v = np.meshgrid(np.arange(CAM.width_px), np.arange(CAM.height_px))
+    for x, y in ((0.0, 0.0), (0.8, 0.45), (-0.7, -0.4), (0.5, -0.2)):
+        u0, v0 = CAM.cu_px + CAM.f_px * x, CAM.cv_px + CAM.f_px * y
+        dot = np.exp(-((u - u0) ** 2 + (v - v0) ** 2) / (2 * 1.5 ** 2)).astype(np.float32)
+        seen = lens.apply(dot)
+        centroid = np.array([(seen * u).sum(), (seen * v).sum()]) / seen.sum()
+        scale = 1.0 + k1 * (x * x + y * y)
+        expected = np.array([CAM.cu_px + CAM.f_px * x * scale, CAM.cv_px + CAM.f_px * y * scale])
+        np.testing.assert_allclose(centroid, expected, atol=0.1)
+    assert 0.5 < lens.corner_shift_px < 2.0       # about a pixel at a VGA corner
+
+
+def test_the_lens_residual_is_off_unless_asked_and_refused_when_absurd():
+    for name in cnd.PRESETS:
+        assert cnd.resolve(name).lens_distortion_k1 == 0.0   # no preset invents a lens
+    assert cnd.resolve("ideal", {"lens_distortion_k1": 0.002}).camera_effects
+    with pytest.raises(SimConfigError, match="lens_distortion_k1"):
+        cnd.resolve("ideal", {"lens_distortion_k1": 0.1})
+
+
+def test_the_twins_pair_carries_the_lens_residual_at_the_edges_not_at_the_centre():
+    """The same first pair on the flat world, noise off, without and with k₁ = 0.002: the
+    centre of the image is the same to a grey level, the borders are not."""
+    frames = []
+    for k1 in (0.0, 0.002):
+        twin = Twin(TwinParams(world="flat", camera="vga", image_noise_std=0.0,
+                               condition_overrides={"lens_distortion_k1": k1}))
+        while (out := twin.tick()).stereo is None:
+            twin.command(np.zeros(4), np.zeros(4))
+        frames.append(out.stereo[0].astype(float))
+        twin.close()
+    plain, lens = frames
+    cu, cv = int(CAM.cu_px), int(CAM.cv_px)
+    centre = np.s_[cv - 10:cv + 10, cu - 10:cu + 10]
+    assert np.mean(np.abs(lens[centre] - plain[centre])) < 1.0
+    assert np.mean(np.abs(lens[-40:] - plain[-40:])) > 2 * np.mean(
+        np.abs(lens[centre] - plain[centre])) + 0.5
