@@ -77,6 +77,9 @@ _MAX_PENDING_RATES = 500
 _HEADING_HISTORY_S = 1.0
 #: The heading filter's log names the heading source's yaw samples so (its rates by name).
 _HEADING = "heading"
+#: One entry of the heading filter's log: (order, stamp, sensor, payload, the filter's
+#: snapshot before it).
+_LogEntry = tuple[tuple[float, int, str], float, str, tuple[Any, ...], Any]
 #: s of silence after which a source without ``<src>_timeout`` counts as silent.
 _DEFAULT_SILENCE_S = 1.0
 #: Planar rates coast this many timeouts on a silent source before they are held.
@@ -291,9 +294,8 @@ class FusionCore:
         self._pending_count = itertools.count()  # ties of stamp and source keep arrival order
         self._heading_stamp_s = -math.inf
         #: The heading filter's inputs in the order applied, each with the filter as it was
-        #: before it: (order, stamp, sensor, payload, snapshot).
-        self._heading_log: deque[tuple[tuple[float, int, str], float, str, tuple[Any, ...],
-                                       Any]] = deque()
+        #: before it.
+        self._heading_log: deque[_LogEntry] = deque()
 
     def reset(self) -> None:
         """Forget everything (time jumped backwards): state, queue, history, relative zeros."""
@@ -455,7 +457,7 @@ class FusionCore:
         hb = self.heading
         assert hb is not None
         order = _heading_order(sensor, stamp_s)
-        later: list[tuple[tuple[float, int, str], float, str, tuple[Any, ...], Any]] = []
+        later: list[_LogEntry] = []
         while log and log[-1][0] > order:
             later.append(log.pop())
         if later:
