@@ -76,6 +76,7 @@ def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | Non
         frame_offset,
         kitti_segment_errors,
         lengths_for,
+        straight_heading_drift,
     )
     from mario_vo.kitti import load_sequence
     from mario_vo.odometry import StereoOdometry
@@ -135,6 +136,13 @@ def evaluate_sequence(root: Path, max_frames: int | None = None, step: int | Non
                                           "t_err_pct_without": off.t_err_pct_without}
             except EvaluationError:
                 result["frame_offset"] = None   # no steps to fit (every frame failed)
+        try:
+            drift = straight_heading_drift(est, gt)
+            result["straight_heading_drift"] = {
+                "mrad_per_m": drift.mrad_per_m, "straight_m": drift.straight_m,
+                "turns_mrad": drift.turns_mrad}
+        except EvaluationError:
+            result["straight_heading_drift"] = None   # the path never goes straight
     return result, est, gt
 
 
@@ -174,6 +182,11 @@ def _human(r: dict[str, Any]) -> str:
         lines.append(f"  a constant offset of VO's steps from the ground truth's (diagnostic): "
                      f"pitch {o['pitch_mrad']:+.2f} mrad, yaw {o['yaw_mrad']:+.2f} mrad, scale "
                      f"{o['scale']:.4f}; t_err without it {o['t_err_pct_without']:.2f} %")
+    if r.get("straight_heading_drift"):
+        d = r["straight_heading_drift"]
+        lines.append(f"  heading gained on the straights (diagnostic): {d['mrad_per_m']:+.3f} "
+                     f"mrad/m over {d['straight_m']:.1f} m (+: left); in the turns "
+                     f"{d['turns_mrad']:+.2f} mrad")
     if "ate_rmse_m" in r:
         lines.append(f"  ATE over {r['path_length_m']:.1f} m: {r['ate_rmse_m']:.3f} m raw, "
                      f"{r['ate_rmse_aligned_m']:.3f} m aligned, final {r['final_error_m']:.3f} m")
@@ -254,4 +267,8 @@ def _human_spread(s: dict[str, Any]) -> str:
     if isinstance(w, dict):
         lines.append(f"  {'t_err, % without a constant offset (diagnostic)':<16} {w['median']:.3f} "
                      f"[{w['min']:.3f}, {w['max']:.3f}]")
+    h = (s.get("straight_heading_drift") or {}).get("mrad_per_m")
+    if isinstance(h, dict):
+        lines.append(f"  {'heading on straights, mrad/m (diagnostic)':<16} {h['median']:+.3f} "
+                     f"[{h['min']:+.3f}, {h['max']:+.3f}]")
     return "\n".join(lines)

@@ -198,3 +198,44 @@ def frame_offset(est: Array, gt: Array, lengths_m: Sequence[float], step: int = 
     fixed[:, :3, 3] *= s
     seg = kitti_segment_errors(fixed, gt, lengths_m, step)
     return FrameOffset(1e3 * float(a / s), 1e3 * float(b / s), float(s), seg.t_err_pct)
+
+
+@dataclass(frozen=True)
+class StraightHeadingDrift:
+    """The heading VO gains where the ground truth goes straight (:func:`straight_heading_drift`):
+    mrad per metre of straight path (+: to the left, about the camera's up axis), the
+    straight path's length, m, and the heading error gained in the turns, mrad."""
+
+    mrad_per_m: float
+    straight_m: float
+    turns_mrad: float
+
+
+def straight_heading_drift(est: Array, gt: Array, max_turn_rad: float = 0.005
+                           ) -> StraightHeadingDrift:
+    """Split each frame's heading error (the step's rotation about the camera's up axis, −y
+    in KITTI's camera frame, VO's minus the ground truth's) by whether the ground truth
+    turned less than ``max_turn_rad`` in that step; on the straights, per metre.
+
+    A diagnostic: a drift that piles up on the straights in one direction (the twin's
+    orchard alleys, docs/vo.md, *libviso2's residual weights*) is a bias of the scene or
+    of the weights, where turn errors come from the turns' own matching. Raises
+    EvaluationError when no step is straight."""
+    est = np.asarray(est, dtype=np.float64)
+    gt = np.asarray(gt, dtype=np.float64)
+    _check(est, gt)
+
+    def heading_steps(poses: Array) -> tuple[Array, Array]:
+        steps = np.einsum("nij,njk->nik", np.linalg.inv(poses[:-1]), poses[1:])
+        return -np.arctan2(steps[:, 0, 2], steps[:, 2, 2]), np.linalg.norm(steps[:, :3, 3], axis=1)
+
+    turn_gt, length_gt = heading_steps(gt)
+    turn_vo, _ = heading_steps(est)
+    error = np.angle(np.exp(1j * (turn_vo - turn_gt)))
+    straight = np.abs(turn_gt) < max_turn_rad
+    straight_m = float(length_gt[straight].sum())
+    if not straight.any() or straight_m <= 0.0:
+        msg = f"no step of the ground truth turns less than {max_turn_rad} rad: no straights"
+        raise EvaluationError(msg)
+    return StraightHeadingDrift(1e3 * float(error[straight].sum()) / straight_m, straight_m,
+                                1e3 * float(error[~straight].sum()))

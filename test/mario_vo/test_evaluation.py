@@ -14,6 +14,7 @@ from mario_vo.evaluation import (
     kitti_segment_errors,
     lengths_for,
     path_distances,
+    straight_heading_drift,
     umeyama_alignment,
 )
 from mario_vo.geometry import make_transform, so3_exp
@@ -134,3 +135,31 @@ def test_frame_offset_of_an_estimate_that_never_moved_is_refused() -> None:
     gt = _winding()
     with pytest.raises(EvaluationError, match="frame offset"):
         frame_offset(np.tile(np.eye(4), (len(gt), 1, 1)), gt, (5, 10), 1)
+
+
+def _chain(turns_rad: list[float], step_m: float = 0.1) -> np.ndarray:
+    """Camera poses (KITTI's frame: y down, z forward) stepping step_m forward, each step
+    turning left by the given angle (about the up axis, −y)."""
+    poses = [np.eye(4)]
+    for turn in turns_rad:
+        step = make_transform(so3_exp(np.array([0.0, -turn, 0.0])), np.array([0.0, 0.0, step_m]))
+        poses.append(poses[-1] @ step)
+    return np.array(poses)
+
+
+def test_straight_heading_drift_splits_the_heading_error_into_straights_and_turns() -> None:
+    """20 m straight, a 90° left turn over 20 steps, 20 m straight; VO gains 0.3 mrad/m to
+    the left on the straights and 1 mrad in the turn: both come back, and the straights'
+    length is the 40 m."""
+    turns = [0.0] * 200 + [np.pi / 40] * 20 + [0.0] * 200
+    gt = _chain(turns)
+    est = _chain([t + (1e-3 / 20 if t else 0.3e-3 * 0.1) for t in turns])
+    drift = straight_heading_drift(est, gt)
+    assert drift.mrad_per_m == pytest.approx(0.3, abs=1e-6)
+    assert drift.turns_mrad == pytest.approx(1.0, abs=1e-6)
+    assert drift.straight_m == pytest.approx(40.0, abs=1e-6)
+    right = straight_heading_drift(_chain([t - (0.3e-3 * 0.1 if not t else 0.0) for t in turns]),
+                                   gt)
+    assert right.mrad_per_m == pytest.approx(-0.3, abs=1e-6)   # to the right: negative
+    with pytest.raises(EvaluationError, match="no straights"):
+        straight_heading_drift(_chain([0.1] * 50), _chain([0.1] * 50))
