@@ -29,9 +29,10 @@ given, a heading error that grows with how far the source says the robot turned 
 slip in turns, not on straights). A rate fused as a sample of ω instead lets ψ wander
 between samples by the yaw acceleration's process noise (q·Δt³/3 per step, 1.3e-4 rad²/s
 at q = 1 and 50 Hz), far more than good wheels' heading drifts, and the AHRS then steers ψ
-whatever the wheels say. The filter runs in arrival order beside the EKF
-(:class:`mario_fusion.fusion.FusionCore` calls it), and the EKF fuses its heading in place
-of the raw AHRS yaw, with its variance. Pure numpy; no ROS import.
+whatever the wheels say. The filter runs beside the EKF
+(:class:`mario_fusion.fusion.FusionCore` feeds it in stamp order, re-filtering a late
+sample from its snapshots: :meth:`HeadingBiasFilter.snapshot`), and the EKF fuses its
+heading in place of the raw AHRS yaw, with its variance. Pure numpy; no ROS import.
 
 Two hypotheses about one rate source (``exact_rate_source``, a MARIO extension): a bias
 prior that suits the field robot's wheels (2–4 mrad/s) lets the filter follow the AHRS's
@@ -147,7 +148,7 @@ class _Snapshot:
 
 
 class HeadingBiasFilter:
-    """The linear Kalman filter of the module docstring, fed in arrival order."""
+    """The linear Kalman filter of the module docstring, fed one input at a time."""
 
     def __init__(self, config: HeadingBiasConfig) -> None:
         self.config = config
@@ -337,12 +338,13 @@ class HeadingBiasFilter:
         if not (self.started and math.isfinite(rate_radps) and math.isfinite(stated_variance)):
             return
         self._predict(stamp_s)
-        # A sample stamped before the filter's time (late: VO answers a pair after the AHRS
-        # sample of a later tick, a driver's odometry may follow the IMU's) is the source's
-        # mean rate up to now: its increment spans the filter's time since the source's
-        # previous sample, the span its clone covers. Taken over its own stamps it was
-        # compared with the heading's change over another span, and in a turn the biases
-        # took the difference (docs/fusion.md, *A late VO sample in a turn*).
+        # A sample stamped before the filter's time (late) is the source's mean rate up to
+        # now: its increment spans the filter's time since the source's previous sample, the
+        # span its clone covers. Taken over its own stamps it was compared with the
+        # heading's change over another span, and in a turn the biases took the difference
+        # (docs/fusion.md, *A late VO sample in a turn*). FusionCore never hands over a late
+        # sample (it re-filters in stamp order, *Late samples in stamp order*); this is
+        # for callers that feed the filter directly, and right only for a tick of lag.
         stamp_s = max(stamp_s, self.time_s)
         clone = self._clone_index[sensor]
         dt = stamp_s - self._clone_time[sensor]
