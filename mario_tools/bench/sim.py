@@ -104,12 +104,12 @@ def stereo_pair_ms(world: str, presets: list[str], camera: str, frames: int,
         twin.command(np.full(4, 0.1), np.full(4, 6.0))
         for _ in range(100):
             twin.physics.step(5)
-        twin._stereo_pair()
+        twin._stereo_pair(twin.physics.capture_stereo())
     for _ in range(frames):
         for c, twin in twins.items():
             twin.physics.step(20)
-            t0 = time.perf_counter()
-            twin._stereo_pair()
+            t0 = time.perf_counter()  # capture (the scene update) and render, as a tick does
+            twin._stereo_pair(twin.physics.capture_stereo())
             times[c].append((time.perf_counter() - t0) * 1e3)
     for twin in twins.values():
         twin.close()
