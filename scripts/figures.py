@@ -360,10 +360,22 @@ SECTIONS: dict[str, tuple[str, tuple[Row, ...]]] = {
 }
 
 
+def cpu_model() -> str:
+    """The CPU's model name from /proc/cpuinfo (the same VM class has run on different CPUs,
+    and a real-time factor follows the CPU), or "unknown"."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return "unknown"
+
+
 def machine() -> dict[str, Any]:
-    """Where and when: host, CPU count, Python, UTC date, load averages."""
-    return {"host": platform.node(), "cpus": os.cpu_count(), "platform": platform.platform(),
-            "python": platform.python_version(),
+    """Where and when: host, CPU count and model, Python, UTC date, load averages."""
+    return {"host": platform.node(), "cpus": os.cpu_count(), "cpu_model": cpu_model(),
+            "platform": platform.platform(), "python": platform.python_version(),
             "date_utc": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
             "load_1_5_15": [round(x, 2) for x in os.getloadavg()]}
 
@@ -428,7 +440,8 @@ def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
         value += f" ({saved['machine']['date_utc'][:10]}, before the 24 Dec camera defaults)"
     return value, {"command": saved["command"], "figure": row.figure, "value": value,
                    "wall_s": saved["wall_s"], "load_before": saved["load_before"],
-                   "date_utc": saved["machine"]["date_utc"]}
+                   "date_utc": saved["machine"]["date_utc"],
+                   "cpu_model": saved["machine"].get("cpu_model", "not recorded")}
 
 
 def table(out: Path, quick: bool, sections: list[str]) -> tuple[str, dict[str, Any]]:
@@ -506,9 +519,11 @@ def main(argv: list[str] | None = None) -> int:
     text, figures = table(out, args.quick, list(SECTIONS))
     m = machine()
     head = (f"Measured by `uv run python scripts/figures.py` on {m['host']} ({m['cpus']} CPUs, "
-            f"{m['platform']}), table written {m['date_utc']}; each row's date, wall time and "
-            "load are in docs/figures/figures.json (timings under load are "
-            "pessimistic; accuracy figures do not depend on load). Median [min, max] where a "
+            f"{m['cpu_model']}, "
+            f"{m['platform']}), table written {m['date_utc']}; each row's date, CPU, wall time "
+            "and load are in docs/figures/figures.json (rows come from different days and "
+            "CPUs, so compare a timing with those of its own date; timings under load are "
+            "pessimistic; accuracy figures depend on neither). Median [min, max] where a "
             "figure spreads.\n\n")
     out.mkdir(parents=True, exist_ok=True)
     (out / "figures.md").write_text(head + text)
