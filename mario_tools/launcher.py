@@ -23,6 +23,7 @@ import importlib.util
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -57,7 +58,8 @@ _POLL_PERIOD_S = 0.05
 _DISCOVERY = {"localhost": "LOCALHOST", "subnet": "SUBNET", "off": "OFF",
               "system_default": "SYSTEM_DEFAULT"}
 _TOP_KEYS = frozenset({"graph", "description", "domain_id", "discovery", "use_sim_time",
-                       "nodes", "viz"})
+                       "env", "nodes", "viz"})
+_ENV_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _NODE_KEYS = frozenset({"node", "module", "script", "name", "namespace", "params_file",
                         "params", "remappings", "args", "respawn", "respawn_delay_s",
                         "required", "enabled"})
@@ -179,6 +181,8 @@ class LaunchSpec:
     domain_id: int | None = None  # None: a free random domain chosen at launch
     discovery: str = "LOCALHOST"
     use_sim_time: bool = False
+    #: environment variables every node gets unless the caller's environment sets them
+    env: Mapping[str, str] = dataclasses.field(default_factory=dict)
     source: Path | None = None
 
     def __post_init__(self) -> None:
@@ -249,6 +253,7 @@ class LaunchSpec:
                    f"got {discovery!r}")
             raise LaunchFileError(msg)
         use_sim_time = _typed(raw, "use_sim_time", bool, False, path, "")
+        env = _env(raw.get("env"), path)
         entries = raw.get("nodes")
         if not isinstance(entries, dict) or not entries:
             msg = f"{path}: key 'nodes' must be a non-empty mapping, got {entries!r}"
@@ -286,7 +291,7 @@ class LaunchSpec:
                 specs.append(spec)
         return cls(graph=graph, nodes=tuple(specs), domain_id=domain_id,
                    discovery=_DISCOVERY[discovery.lower()], use_sim_time=use_sim_time,
-                   source=path)
+                   env=env, source=path)
 
 
 class _ParameterDumper(yaml.SafeDumper):
@@ -467,6 +472,20 @@ def _mapping(value: Any, path: Path | str, key: str) -> dict[str, Any]:
     return {str(k): v for k, v in value.items()}
 
 
+def _env(value: Any, path: Path) -> dict[str, str]:
+    """The launch file's ``env:`` mapping: variable names to strings (numbers are written out)."""
+    out = {}
+    for name, text in _mapping(value, path, "env").items():
+        if not _ENV_NAME.fullmatch(name):
+            msg = f"{path}: key 'env.{name}' is not an environment variable name"
+            raise LaunchFileError(msg)
+        if isinstance(text, bool) or not isinstance(text, str | int | float):
+            msg = f"{path}: key 'env.{name}' must be a string or a number, got {text!r}"
+            raise LaunchFileError(msg)
+        out[name] = str(text)
+    return out
+
+
 def _no_unknown(raw: Mapping[str, Any], allowed: frozenset[str], path: Path, where: str) -> None:
     unknown = sorted(str(k) for k in raw if k not in allowed)
     if unknown:
@@ -586,6 +605,8 @@ class Launcher:
             self.env = graph_env(self.domain_id, spec.discovery, base=base_env)
         except GraphConfigError as err:
             raise LaunchError(str(err)) from None
+        for name, value in spec.env.items():  # the caller's environment wins
+            self.env.setdefault(name, value)
         self.env.setdefault("ROS_LOG_DIR", str(self.log_dir / "ros"))
         self.echo = echo
         self._children = {n.key: _Child(n, self.log_dir / "params" / f"{n.key}.yaml",

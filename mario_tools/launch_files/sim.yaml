@@ -9,6 +9,13 @@ graph: sim
 domain_id: auto
 discovery: localhost
 use_sim_time: true
+# numpy picks its SIMD code by CPU, and its AVX-512 exp, log, arctan2, power... differ from
+# the AVX2 ones in the last bit; through the contact physics that moved a seeded 25x15
+# drive's wheel odometry from 0.67 to 1.19 %. Every twin node runs numpy's AVX2 code, so a
+# seeded drive gives the same figures on CPUs with and without AVX-512 (docs/sim.md,
+# *The same drive on another CPU*). Your own NPY_DISABLE_CPU_FEATURES wins (empty: native).
+env:
+  NPY_DISABLE_CPU_FEATURES: "X86_V4 AVX512_ICL AVX512_SPR"
 nodes:
   # wall-clock pace: a person, a joystick or any wall-clock source in the loop sends /cmd_vel
   # at a wall rate (drives and benches set real_time_factor 0 and run in lockstep instead)

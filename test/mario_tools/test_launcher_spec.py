@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import textwrap
@@ -68,6 +69,10 @@ def test_minimal_file_takes_the_documented_defaults(tmp_path):
     ("nodes: {base: {node: base, params: {rate: .nan}}}", "must be finite"),
     ("nodes: {base: {node: base, params: {rate: null}}}", "not a ROS 2 parameter value"),
     ("nodes: {base: {node: base, params: {mixed: [1, a]}}}", "one scalar type"),
+    ("env: [A]\nnodes: {base: {node: base}}", "key 'env' must be a mapping"),
+    ("env: {1A: x}\nnodes: {base: {node: base}}", "'env.1A' is not an environment variable"),
+    ("env: {A: [1]}\nnodes: {base: {node: base}}", "'env.A' must be a string or a number"),
+    ("env: {A: true}\nnodes: {base: {node: base}}", "'env.A' must be a string or a number"),
 ])
 def test_bad_files_are_refused_naming_file_and_key(tmp_path, text, needle):
     path = _write(tmp_path, text)
@@ -263,6 +268,29 @@ def test_env_isolates_the_graph(tmp_path):
     assert env["ROS_LOG_DIR"] == str(tmp_path / "ros")
     auto = Launcher(spec, tmp_path).domain_id
     assert 1 <= auto <= 101 or 215 <= auto <= 232  # the port-safe ranges
+
+
+def test_the_files_env_reaches_every_node_unless_the_caller_set_it(tmp_path):
+    spec = LaunchSpec.from_yaml(_write(tmp_path, """
+        env: {MARIO_A: one, MARIO_B: 2}
+        nodes: {b: {node: base}}"""))
+    env = Launcher(spec, tmp_path, domain_id=33, base_env={"MARIO_B": "mine"}).env
+    assert (env["MARIO_A"], env["MARIO_B"]) == ("one", "mine")
+
+
+def test_the_twin_graphs_nodes_run_numpy_without_its_avx512_code(tmp_path):
+    """sim.yaml's pin (docs/sim.md, *The same drive on another CPU*), checked in a child
+    process with the environment the launcher gives a node. On a CPU without AVX-512 the
+    flags are off either way; on one with it, only the pin turns them off."""
+    spec = LaunchSpec.from_yaml(lm.resolve_launch_file("sim"))
+    env = Launcher(spec, tmp_path, domain_id=33,
+                   base_env={k: v for k, v in os.environ.items()
+                             if k != "NPY_DISABLE_CPU_FEATURES"}).env
+    code = ("from numpy._core._multiarray_umath import __cpu_features__ as f; "
+            "print(sorted(k for k in ('X86_V4', 'AVX512_ICL', 'AVX512_SPR') if f[k]))")
+    out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                         text=True, check=True).stdout
+    assert out.strip() == "[]"
 
 
 def test_the_launcher_core_imports_no_rclpy():
