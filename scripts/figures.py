@@ -317,7 +317,7 @@ BENCHES = (
         + "; KITTI " + _join(_fmt(_get(d, "kitti_seq1.median_ms"), "", 1),
                              _fmt(_get(d, "kitti_seq1.p95_ms"), "", 1)),
         "libviso2 39.5, fovis 20.3 (Table 6.1); issue floors VGA 7.5, KITTI 16 (libviso2 "
-        "here 20.6)",
+        "20.6 on the issue's CPU, where this VO gave 13.8 on 22 Dec)",
         quick=None),
     Row("bench_fusion", ("bench", "fusion"), "µs per EKF predict + update",
         lambda d: _fmt(d.get("us_per_update"), "", 0), "floor 300",
