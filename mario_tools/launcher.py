@@ -64,6 +64,23 @@ _NODE_KEYS = frozenset({"node", "module", "script", "name", "namespace", "params
                         "params", "remappings", "args", "respawn", "respawn_delay_s",
                         "required", "enabled"})
 _PR_SET_PDEATHSIG = 1
+
+
+class _RosYamlLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, plus the floats YAML 1.2 and ROS 2's own parameter parser read
+    that YAML 1.1 leaves as strings: ``1e-6``, ``-2E+3`` (an exponent without a point)."""
+
+
+_RosYamlLoader.add_implicit_resolver(  # copies the resolver table: yaml.SafeLoader is untouched
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
+
+
+def load_yaml(text: str) -> Any:
+    """YAML text as ROS 2 reads a parameter file (``1e-6`` is a float, not a string)."""
+    return yaml.load(text, Loader=_RosYamlLoader)  # a SafeLoader: no arbitrary objects
+
+
 _MANIFEST = "launch.json"
 
 
@@ -222,7 +239,7 @@ class LaunchSpec:
         """
         path = Path(path)
         try:
-            raw = yaml.safe_load(path.read_text())
+            raw = load_yaml(path.read_text())
         except OSError as err:
             msg = f"could not read launch file {path}: {err}"
             raise LaunchFileError(msg) from None
@@ -329,7 +346,7 @@ def parse_set(item: str) -> tuple[str, Any]:
         msg = f"--set expects NODE.PARAM=VALUE, got {item!r}"
         raise LaunchFileError(msg)
     try:
-        value = yaml.safe_load(text) if text.strip() else text
+        value = load_yaml(text) if text.strip() else text
     except yaml.YAMLError:
         value = text
     if isinstance(value, dict) or value is None:
@@ -359,7 +376,7 @@ def read_params_file(path: Path, ros_names: Iterable[str] = ()) -> dict[str, Any
     ``ros_names`` applies too; a file with a single section applies whatever its key.
     """
     try:
-        raw = yaml.safe_load(path.read_text())
+        raw = load_yaml(path.read_text())
     except OSError as err:
         msg = f"could not read params_file {path}: {err}"
         raise LaunchFileError(msg) from None

@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def parse_settings(items: list[str]) -> dict[str, Any]:
     """``NAME=VALUE`` strings → a VO parameter mapping (values read as YAML scalars, as a
     parameter file would give them); raises ValueError naming a malformed item."""
-    import yaml
+    from mario_tools.launcher import load_yaml
 
     out: dict[str, Any] = {}
     for item in items:
@@ -58,7 +58,7 @@ def parse_settings(items: list[str]) -> dict[str, Any]:
         if not sep or not name.strip() or not text.strip():
             msg = f"--set expects NAME=VALUE, got {item!r}"
             raise ValueError(msg)
-        value = yaml.safe_load(text)
+        value = load_yaml(text)
         if not isinstance(value, bool | int | float):
             msg = f"--set {name.strip()}: {text!r} is not a number or true/false"
             raise ValueError(msg)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import textwrap
@@ -173,9 +174,18 @@ def test_mixed_int_float_lists_become_doubles(tmp_path):
 @pytest.mark.parametrize(("text", "value"), [
     ("3", 3), ("0.5", 0.5), ("true", True), ("rectangle:6x4", "rectangle:6x4"),
     ("[1, 2]", [1, 2]), ("a: b", "a: b"), ("", ""), ("orchard", "orchard"),
+    # an exponent without a point is a float to YAML 1.2 and to ROS 2's parameter parser;
+    # PyYAML's YAML 1.1 left it a string, and the twin refused '1e-6' for a float parameter
+    ("1e-6", 1e-6), ("-2E+3", -2000.0), ("'1e-6'", "1e-6"), ("x1e5", "x1e5"),
 ])
 def test_set_values_are_yaml_scalars(text, value):
     assert parse_set(f"route.route={text}") == ("route.route", value)
+
+
+def test_a_params_file_reads_an_exponent_as_ros_2_does(tmp_path):
+    params = _write(tmp_path, "/**:\n  ros__parameters: {tol: 1e-6, big: 2E5, name: '3e2'}\n",
+                    "p.yaml")
+    assert lm.read_params_file(params) == {"tol": 1e-6, "big": 2e5, "name": "3e2"}
 
 
 @pytest.mark.parametrize("item", ["route", "route=3", ".x=1", "route.=1"])
@@ -186,7 +196,10 @@ def test_malformed_set_is_refused(item):
 
 _scalars = (st.integers(-(2**62), 2**62) | st.booleans()
             | st.floats(allow_nan=False, allow_infinity=False)
-            | st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size=20))
+            | st.text(st.characters(min_codepoint=32, max_codepoint=126), max_size=20)
+            # PyYAML writes "1e5" unquoted (a string to YAML 1.1); read as ROS 2 does it is
+            # a float, the case above
+            .filter(lambda t: not re.fullmatch(r"\s*[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+\s*", t)))
 
 
 @settings(deadline=None)  # a loaded two-core machine

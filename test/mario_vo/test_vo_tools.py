@@ -96,6 +96,7 @@ def test_parse_settings_reads_yaml_scalars() -> None:
                            "inlier_threshold_px=1.5"]) == {
         "max_features": 3, "half_resolution": False, "inlier_threshold_px": 1.5}
     assert isinstance(parse_settings(["max_features=3"])["max_features"], int)
+    assert parse_settings(["final_huber_px=5e-1"]) == {"final_huber_px": 0.5}  # as ROS 2 reads it
 
 
 @pytest.mark.slow
