@@ -27,6 +27,7 @@ from geometry_msgs.msg import (
     TwistWithCovarianceStamped,
 )
 from nav_msgs.msg import Odometry
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -227,6 +228,9 @@ def main(args: list[str] | None = None) -> int:
         return 1
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:  # the signal handler shut the context down mid-wait (rclpy's race)
+        if node is None or node.context.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

@@ -19,6 +19,7 @@ import tty
 
 import rclpy
 from geometry_msgs.msg import Twist
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -129,6 +130,9 @@ def main(args: list[str] | None = None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:  # the signal handler shut the context down mid-wait (rclpy's race)
+        if node is None or node.context.ok():
+            raise
     finally:
         termios.tcsetattr(fd, termios.TCSADRAIN, saved)
         if node is not None:

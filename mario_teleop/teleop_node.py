@@ -12,6 +12,7 @@ import sys
 
 import rclpy
 from geometry_msgs.msg import Twist
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -100,6 +101,9 @@ def main(args: list[str] | None = None) -> int:
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:  # the signal handler shut the context down mid-wait (rclpy's race)
+        if node is None or node.context.ok():
+            raise
     finally:
         if node is not None:
             node.destroy_node()

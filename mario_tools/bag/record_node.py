@@ -16,6 +16,7 @@ from collections.abc import Sequence
 from typing import Any
 
 import rclpy
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -178,6 +179,9 @@ def run_recorder(out: str, topics: list[str], record_all: bool, storage: str = "
             rclpy.spin_once(node, timeout_sec=0.05)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except RCLError:  # the signal handler shut the context down mid-wait (rclpy's race)
+        if node.context.ok():
+            raise
     finally:
         recorder.close()
         node.destroy_node()
