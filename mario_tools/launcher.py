@@ -38,6 +38,7 @@ import yaml
 import mario_tools
 from mario_tools import nodes as node_registry
 from mario_tools.ros_env import GraphConfigError, free_domain_id, graph_env, release_domain_id
+from mario_tools.ros_yaml import load_yaml
 
 #: set in every node's environment: how many times the launcher has respawned it (0 at the
 #: first start), so a node can tell a restart after a crash from a fresh start (the VO node
@@ -64,23 +65,6 @@ _NODE_KEYS = frozenset({"node", "module", "script", "name", "namespace", "params
                         "params", "remappings", "args", "respawn", "respawn_delay_s",
                         "required", "enabled"})
 _PR_SET_PDEATHSIG = 1
-
-
-class _RosYamlLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, plus the floats YAML 1.2 and ROS 2's own parameter parser read
-    that YAML 1.1 leaves as strings: ``1e-6``, ``-2E+3`` (an exponent without a point)."""
-
-
-_RosYamlLoader.add_implicit_resolver(  # copies the resolver table: yaml.SafeLoader is untouched
-    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"),
-    list("-+0123456789"))
-
-
-def load_yaml(text: str) -> Any:
-    """YAML text as ROS 2 reads a parameter file (``1e-6`` is a float, not a string)."""
-    return yaml.load(text, Loader=_RosYamlLoader)  # a SafeLoader: no arbitrary objects
-
-
 _MANIFEST = "launch.json"
 
 

@@ -50,7 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def parse_settings(items: list[str]) -> dict[str, Any]:
     """``NAME=VALUE`` strings → a VO parameter mapping (values read as YAML scalars, as a
     parameter file would give them); raises ValueError naming a malformed item."""
-    from mario_tools.launcher import load_yaml
+    from mario_tools.ros_yaml import load_yaml
 
     out: dict[str, Any] = {}
     for item in items:
