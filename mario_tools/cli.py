@@ -61,6 +61,28 @@ def _usage() -> str:
     return "\n".join(lines)
 
 
+#: the ROS 2 Python packages the graph imports (top-level names of the ros-* wheels)
+_ROS_PACKAGES = frozenset({"rclpy", "rcl_interfaces", "builtin_interfaces", "rosgraph_msgs",
+                           "type_description_interfaces", "service_msgs", "rcutils", "rpyutils"})
+
+
+def is_ros_module(name: str | None) -> bool:
+    """Whether a missing module is one of the ROS 2 wheels' packages (rclpy, *_msgs, rosidl...)."""
+    top = (name or "").split(".")[0]
+    return top in _ROS_PACKAGES or top.endswith("_msgs") or top.startswith(("rosidl", "rmw"))
+
+
+def ros_missing_message(name: str) -> str:
+    """What to do when a ROS 2 package vanished from the environment (README, *Set-up*)."""
+    return (f"mario: the ROS 2 Python package {name!r} is missing from this environment.\n"
+            "If `uv sync` ran here, it removed it: the ROS wheels carry nested package "
+            "metadata (rclpy-7.1.5-py3.11.egg-info inside ros-rclpy, and so on) that an exact sync "
+            "takes for extraneous packages, and uninstalling those deletes files the ROS "
+            "wheels own (uv issue #15238).\n"
+            "Repair: uv sync --inexact --reinstall   (then use `uv run ...`, or "
+            "`uv sync --inexact`)")
+
+
 def _load(module_name: str, prog: str, argv: Sequence[str]) -> int:
     try:
         module = importlib.import_module(module_name)
@@ -69,12 +91,21 @@ def _load(module_name: str, prog: str, argv: Sequence[str]) -> int:
             print(f"mario: '{prog}' is not available in this build ({module_name} missing)",
                   file=sys.stderr)
             return 2
+        if is_ros_module(err.name):
+            print(ros_missing_message(str(err.name)), file=sys.stderr)
+            return 2
         raise
     parser = argparse.ArgumentParser(prog=f"mario {prog}", description=module.__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     module.add_arguments(parser)
     args = parser.parse_args(list(argv))
-    return int(module.run(args) or 0)
+    try:
+        return int(module.run(args) or 0)
+    except ModuleNotFoundError as err:  # commands import rclpy lazily, inside run()
+        if is_ros_module(err.name):
+            print(ros_missing_message(str(err.name)), file=sys.stderr)
+            return 2
+        raise
 
 
 def main(argv: Sequence[str] | None = None) -> int:
