@@ -33,7 +33,11 @@ class ActuatorParams:
     servo_damping_nms: float = 0.02
     servo_kv_nms_per_rad: float = 1.5   # the servo's derivative term (inside its torque limit)
     servo_armature_kgm2: float = 0.002
-    wheel_kv_nms: float = 30.0  # stiff, like a speed PID with integral action
+    #: the wheel speed loop's gain, N m per rad/s of error. Explicit under the Euler
+    #: integrator, so it must stay below 2·I/h = 4 for a wheel in the air (0.004 kg m²
+    #: with its armature, h = 2 ms); 3 leaves 0.02 rad/s of steady error rolling on grass
+    #: (docs/sim.md, *The integrator and the wheels*)
+    wheel_kv_nms: float = 3.0
     # firm rubber on firm ground: 0.1 mm of contact penetration (the default 0.02 s time
     # constant let the wheel sink 0.3 mm and roll 0.2 % short of its radius)
     wheel_solref: tuple[float, float] = (0.005, 1.0)
@@ -294,7 +298,10 @@ def build_mjcf(world: World, camera: StereoCameraModel | None = None,
     lines = [
         '<mujoco model="mario">',
         '  <compiler angle="radian" autolimits="true"/>',
-        f'  <option timestep="{PHYSICS_TIMESTEP_S}" integrator="implicitfast" cone="elliptic" '
+        # Euler, not implicitfast: the implicit step integrates the wheel servo's damping
+        # with a mass matrix the contact solve did not use, so the rims slid under the
+        # chassis (a spot turn out-ran its wheels by 0.041 rad/s; docs/sim.md)
+        f'  <option timestep="{PHYSICS_TIMESTEP_S}" integrator="Euler" cone="elliptic" '
         'iterations="20" ls_iterations="10"/>',
         f'  <visual><global offwidth="{offw}" offheight="{offh}"/>'
         # 12 slices: software GL renders 4x faster than MuJoCo's default 28, still round

@@ -129,15 +129,12 @@ def test_steering_joint_never_outruns_the_servo_rated_speed(flat):
     assert fastest <= 6.3
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "an open finding (docs/fusion.md, Turn by turn): in a spot-turn ramp the chassis turns "
-    "ahead of its own wheels, by 0.041 rad/s on average over the 1 s ramp (0.455 against "
-    "0.394 rad/s at 0.6 s), while the wheels follow their commands; a wheel velocity servo "
-    "of kv 100 or 300 instead of 30 takes the mean lead to 0.005 or 0.003 rad/s"))
 def test_a_spot_turn_does_not_outrun_its_wheels(flat):
     """Wheels set tangent to their circles about the centre, their rates ramped (raised
     cosine, 1 s) to a 0.6 rad/s spot turn: rolling without slip turns the body at what the
-    wheels' forward kinematics say, and a driven wheel's slip can only make it turn less."""
+    wheels' forward kinematics say, and a driven wheel's slip can only make it turn less.
+    Under the implicitfast integrator the chassis led by 0.041 rad/s on average over the
+    ramp (docs/sim.md, *The integrator and the wheels*)."""
     from mario_base.odometry import twist_from_wheels
     from mario_base.params import BaseParams
 
@@ -158,6 +155,41 @@ def test_a_spot_turn_does_not_outrun_its_wheels(flat):
         ahead.append(float(p.base_state().angular_body_rad_s[2] - wheels))
     assert p.base_state().angular_body_rad_s[2] > 0.5  # it did turn
     assert np.mean(ahead) < 0.01  # on average over the ramp: the contact jitters either way
+
+
+def test_on_a_straight_ramp_the_chassis_moves_with_its_wheels(flat):
+    """Driving straight, ramped to 0.5 m/s and held: the body's speed is the wheels' rim
+    speed (rolling), to under 1 mm/s RMS. Under implicitfast it was 5 mm/s, the chassis
+    running ahead of its rims in the ramp and behind them after (docs/sim.md)."""
+    p = MarioPhysics(flat)
+    _settle(p)
+    gap = []
+    for k in range(1, 301):  # 3 s in 10 ms ticks: 1 s raised-cosine ramp, then steady
+        scale = 0.5 - 0.5 * math.cos(math.pi * min(k, 100) / 100)
+        p.command(np.zeros(4), np.full(4, 0.5 * scale / R))
+        p.step(5)
+        gap.append(p.base_state().linear_body_m_s[0] - R * p.wheel_speeds_rad_s().mean())
+    assert p.base_state().linear_body_m_s[0] == pytest.approx(0.5, rel=0.02)  # it did drive
+    assert math.sqrt(np.mean(np.square(gap))) < 1e-3
+
+
+def test_a_wheel_in_the_air_settles_on_its_command(flat):
+    """Lifted clear of the ground, a wheel spun up to 10 rad/s holds it without chattering:
+    the speed loop is explicit, so its gain must stay under 2·I/h (a gain of 5 on this
+    wheel's 0.004 kg m² limit-cycles by ±0.3 rad/s at the motor's torque limit)."""
+    p = MarioPhysics(flat)
+    p.model.opt.gravity[:] = 0.0
+    p.data.qpos[2] += 0.5  # the free joint's z: half a metre up
+    mujoco.mj_forward(p.model, p.data)
+    p.command(np.zeros(4), np.full(4, 10.0))
+    p.step(400)
+    speeds = []
+    for _ in range(50):
+        p.step(1)
+        speeds.append(p.wheel_speeds_rad_s())
+    speeds = np.array(speeds)
+    assert np.all(np.abs(speeds.mean(axis=0) - 10.0) < 0.1)
+    assert np.ptp(speeds, axis=0).max() < 0.01
 
 
 def test_non_finite_commands_are_held_safe(flat):
