@@ -63,7 +63,7 @@
       rate_noise: [0.001, 0.011, 0.004]
       rate_bias_walk: [1.0e-8, 1.0e-7, 2.7e-8]
       rate_bias_sigma: [0.0005, 0.003, 0.002]
-      rate_turn_noise: [0.0, 0.006, 0.0]
+      rate_turn_noise: [0.0, 0.00275, 0.0]
       exact_rate_source: odom1
       exact_rate_noise: 0.002
       min_probability: 1.0e-30

@@ -59,9 +59,10 @@
       rate_bias_walk: [1.0e-7, 2.7e-8]
       rate_bias_sigma: [0.003, 0.002]
       # The wheels' heading error grows with the turn: variance k^2 |turn| per sample, k from
-      # the ideal twin's wheels, 5-15 mrad off after each U-turn of the orchard loops
-      # (RMS 11 mrad per pi rad: k = 0.011 / sqrt(pi) = 0.006 rad^0.5). Not applied to the gyro.
-      rate_turn_noise: [0.006, 0.0]
+      # the ideal twin's wheels, 3.5-6.3 mrad off after each U-turn of the orchard loops
+      # (RMS 4.9 mrad per pi rad: k = 0.0049 / sqrt(pi) = 0.00275 rad^0.5; 0.006 until the
+      # twin's integrator change, docs/fusion.md). Not applied to the gyro.
+      rate_turn_noise: [0.00275, 0.0]
       # The second hypothesis: odom0 without bias, at the ideal wheels' white rate noise
       # (2 mrad/s: their heading drift over the 165 m loop, docs/fusion.md), its stated
       # variance not used. Each hypothesis keeps at least 1e-30 of probability (69 nats of
