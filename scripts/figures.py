@@ -429,6 +429,17 @@ def _older_camera_defaults(argv: tuple[str, ...], date_utc: str) -> bool:
             and date_utc < CAMERA_DEFAULTS_SINCE)  # "YYYY-MM-DD HH:MM UTC" sorts as text
 
 
+#: when the twin's physics last changed (Euler integrator, wheel servo kv 3: docs/sim.md, *The
+#: integrator and the wheels*; the turn noise set again, docs/fusion.md): every drive's
+#: figures moved, so a drive cell measured before it says so
+TWIN_PHYSICS_SINCE = "2026-12-24 22:13 UTC"
+
+
+def _older_physics(argv: tuple[str, ...], date_utc: str) -> bool:
+    """A drive on the twin measured before its physics last changed."""
+    return "drive" in argv and date_utc < TWIN_PHYSICS_SINCE
+
+
 def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
     """A row's figure from its saved run, or what to run to measure it."""
     path = out / "runs" / f"{row.stem}.json"
@@ -436,8 +447,11 @@ def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
         return f"not measured in this run (`scripts/figures.py --row {row.stem}`)", None
     saved = json.loads(path.read_text())
     value = row.read(saved["result"])
-    if _older_camera_defaults(row.argv, saved["machine"]["date_utc"]):
-        value += f" ({saved['machine']['date_utc'][:10]}, before the 24 Dec camera defaults)"
+    date = saved["machine"]["date_utc"]
+    if _older_camera_defaults(row.argv, date):
+        value += f" ({date[:10]}, before the 24 Dec camera defaults)"
+    elif _older_physics(row.argv, date):
+        value += f" ({date[:16]} UTC, before the twin's 24 Dec integrator change)"
     return value, {"command": saved["command"], "figure": row.figure, "value": value,
                    "wall_s": saved["wall_s"], "load_before": saved["load_before"],
                    "date_utc": saved["machine"]["date_utc"],

@@ -91,3 +91,28 @@ def test_a_camera_cell_measured_before_the_camera_defaults_changed_says_so(tmp_p
                            "vo.keyframe_max_frames=1 --set vo.max_features=2 --fusion "
                            "svo_wo_imu_rl")
     assert mark not in row("drive --route rectangle:25x15 --speed 0.25")
+
+
+def test_a_drive_measured_before_the_twin_physics_changed_says_so(tmp_path):
+    """Every drive's figures moved with the integrator change: an older drive cell says it
+    was measured before, a newer one does not, and a data row (not a drive) never does."""
+    figures = _figures()
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    before, after = "2026-12-24 16:40 UTC", "2026-12-24 23:00 UTC"
+    assert before < figures.TWIN_PHYSICS_SINCE < after
+    result = {"wheel_odom": {"err_2d_pct": 0.6}, "fused": {"err_2d_pct": 0.2},
+              "kitti": {"t_err_pct": 0.66}}
+    for stem, date in (("rectangle_25x15", before), ("rectangle_25x15_field", after),
+                       ("kitti", before)):
+        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
+                 "machine": {"date_utc": date}, "result": result}
+        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    text, _ = figures.table(tmp_path, quick=False, sections=["drives", "data"])
+    line = next(ln for ln in text.splitlines()
+                if ln.startswith("| `mario drive --route rectangle:25x15 --speed 0.25` "))
+    mark = "before the twin's 24 Dec integrator change"
+    assert line.count(mark) == 1  # the ideal cell; the field cell is newer
+    assert f"(2026-12-24 16:40 UTC, {mark})" in line
+    kitti = next(ln for ln in text.splitlines() if ln.startswith("| `mario vo-eval "))
+    assert mark not in kitti
