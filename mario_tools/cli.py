@@ -73,7 +73,7 @@ def is_ros_module(name: str | None) -> bool:
 
 
 def ros_missing_message(name: str) -> str:
-    """What to do when a ROS 2 package vanished from the environment (README, *Set-up*)."""
+    """What to do when a ROS 2 package vanished from the environment (README, *Two commands*)."""
     return (f"mario: the ROS 2 Python package {name!r} is missing from this environment.\n"
             "If `uv sync` ran here, it removed it: the ROS wheels carry nested package "
             "metadata (rclpy-7.1.5-py3.11.egg-info inside ros-rclpy, and so on) that an exact sync "
