@@ -83,6 +83,14 @@ def ros_missing_message(name: str) -> str:
             "`uv sync --inexact`)")
 
 
+def _said_ros_missing(err: ModuleNotFoundError) -> bool:
+    """Print the repair when the missing module is a ROS 2 package; False for any other."""
+    if not is_ros_module(err.name):
+        return False
+    print(ros_missing_message(str(err.name)), file=sys.stderr)
+    return True
+
+
 def _load(module_name: str, prog: str, argv: Sequence[str]) -> int:
     try:
         module = importlib.import_module(module_name)
@@ -91,8 +99,7 @@ def _load(module_name: str, prog: str, argv: Sequence[str]) -> int:
             print(f"mario: '{prog}' is not available in this build ({module_name} missing)",
                   file=sys.stderr)
             return 2
-        if is_ros_module(err.name):
-            print(ros_missing_message(str(err.name)), file=sys.stderr)
+        if _said_ros_missing(err):
             return 2
         raise
     parser = argparse.ArgumentParser(prog=f"mario {prog}", description=module.__doc__,
@@ -102,8 +109,7 @@ def _load(module_name: str, prog: str, argv: Sequence[str]) -> int:
     try:
         return int(module.run(args) or 0)
     except ModuleNotFoundError as err:  # commands import rclpy lazily, inside run()
-        if is_ros_module(err.name):
-            print(ros_missing_message(str(err.name)), file=sys.stderr)
+        if _said_ros_missing(err):
             return 2
         raise
 
