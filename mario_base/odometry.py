@@ -8,6 +8,7 @@ points is the base's motion over the step, in the old body frame. Poses are
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from dataclasses import dataclass
 
@@ -227,6 +228,11 @@ class SlipWindow:
         return _rms_norm(self._misfit) / self._distance_m
 
 
+#: The slip bound on the heading stops here (rad): half a turn, past which a heading bound
+#: says nothing more (docs/base.md, *A covariance that follows slip*).
+_MAX_SLIP_BOUND_RAD = math.pi
+
+
 class WheelOdometry:
     """Kabsch odometry over a stream of joint readings, with a covariance that follows slip.
 
@@ -239,7 +245,9 @@ class WheelOdometry:
     (g·ρ·v)². The misfit sees only the part of the wheels' error that differs from wheel to
     wheel (speed-controlled wheels agree with each other while the tyres slide): a
     thirtieth of it on the ideal twin, a hundredth in the field (docs/base.md). g scales it.
-    g = 0 is the constant model, computed without the misfit.
+    g = 0 is the constant model, computed without the misfit. The heading's bound stops at
+    π (:data:`_MAX_SLIP_BOUND_RAD`): without a limit it reached 40 rad by the end of the
+    field 165 m loop at g = 30.
     """
 
     def __init__(self, params: BaseParams) -> None:
@@ -282,7 +290,8 @@ class WheelOdometry:
         self.slip_fraction = self._window.add(stamp_s, fit)
         step_m = float(np.hypot(fit.motion[0], fit.motion[1]))
         grow_m = g * self.slip_fraction * step_m
-        grow_rad = grow_m / self._lever_m
+        # the heading's bound stops at half a turn: beyond it a heading says nothing more
+        grow_rad = min(grow_m / self._lever_m, max(_MAX_SLIP_BOUND_RAD - self.slip_bound_rad, 0.0))
         slip_var = (grow_m * (2.0 * self.slip_bound_m + grow_m),
                     grow_rad * (2.0 * self.slip_bound_rad + grow_rad))
         self.slip_bound_m += grow_m

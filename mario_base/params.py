@@ -80,9 +80,11 @@ class BaseParams:
     odom_var_yaw_per_m: float = 1e-3
     #: Slip-aware covariance (mario_base.odometry.WheelOdometry): the trailing window over
     #: which the wheels' Kabsch misfit is summed (s), and the gain g on the slip bound it
-    #: implies (0: the constant model above; 1: the disagreement taken as a bias of its size).
+    #: implies (0: the constant model above; 1: the disagreement taken as a bias of its size;
+    #: 30, the default since 25 Dec: the median ratio of the wheels' error to that bound over
+    #: ten drives, docs/base.md and docs/fusion.md, *The slip covariance by default*).
     odom_slip_window_s: float = 1.0
-    odom_var_slip_gain: float = 0.0
+    odom_var_slip_gain: float = 30.0
     #: Twist covariance of /wheel/odom: (m/s)² and (rad/s)².
     odom_twist_var_linear: float = 4e-4
     odom_twist_var_angular: float = 2.5e-3

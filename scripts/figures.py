@@ -49,6 +49,8 @@ class Row:
     #: the same figure under ``--conditions field`` (drives only): True = the same argv with
     #: the preset added; a tuple = that argv (fewer repeats where a run is long)
     field_variant: bool | tuple[str, ...] = False
+    #: the figure includes the fusion's output (so a change of the fusion's defaults moves it)
+    fused: bool = False
 
     @property
     def stem(self) -> str:
@@ -62,7 +64,7 @@ class Row:
         argv = (self.field_variant if isinstance(self.field_variant, tuple)
                 else with_field(self.argv))
         return Row(f"{self.name}_field", argv, self.figure, self.read, self.thesis,
-                   runs_as=f"{self.runs_as}_field" if self.runs_as else None)
+                   runs_as=f"{self.runs_as}_field" if self.runs_as else None, fused=self.fused)
 
 
 def with_field(argv: tuple[str, ...]) -> tuple[str, ...]:
@@ -129,7 +131,8 @@ DRIVES = (
         "two same-seed runs of the default drive: largest gap of WO / fused drift, tracking",
         lambda d: _agree(d, "wheel_odom.rmse_2d_m", "fused.rmse_2d_m", "tracking.vx_pct",
                          "tracking.wz_pct"), "issue floor 0.1 %",
-        quick=(*SHORT, "--repeat", "2", "--same-seed", "--no-report"), field_variant=True),
+        quick=(*SHORT, "--repeat", "2", "--same-seed", "--no-report"), field_variant=True,
+        fused=True),
     Row("rectangle_6x4", ("drive", "--route", "rectangle:6x4", "--speed", "0.5", "--no-report"),
         "distance, sim time, real-time factor",
         lambda d: f"{_fmt(d.get('distance_m'), ' m', 1)}, {_fmt(d.get('duration_s'), ' s', 1)}, "
@@ -145,26 +148,26 @@ DRIVES = (
         "wheel odometry / WO + IMU 2-D drift, % of distance",
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "fused.err_2d_pct"), " %")),
-        "real WO 11.8 %", quick=None, field_variant=True),
+        "real WO 11.8 %", quick=None, field_variant=True, fused=True),
     Row("orchard_vga", ("drive", "--route", "orchard-loop", "--camera", "vga", "--repeat", "5",
                         "--no-report"),
         "WO / stereo VO / SVO+WO+IMU 2-D drift, %, seeds 0-4 (field 0-2)",
         lambda d: _join(*(_fmt(_get(d, f"{k}.err_2d_pct"), " %") for k in ("wheel_odom", "vo",
                                                                             "fused"))),
         "SVO_ANFIS-Filtered + WO + IMU 0.99 % (1.63 m)",
-        quick=None, field_variant=ORCHARD_VGA_FIELD),
+        quick=None, field_variant=ORCHARD_VGA_FIELD, fused=True),
     Row("orchard_vga_3d", ("drive", "--route", "orchard-loop", "--camera", "vga", "--repeat",
                            "5", "--no-report"),
         "VO 3-D drift %, max 2-D error of the fusion m (same runs)",
         lambda d: _join(_fmt(_get(d, "vo.err_3d_pct"), " %"), _fmt(_get(d, "fused.max_2d_m"),
                                                                    " m")),
         "3-D 0.8 %, max 3.77 m",
-        quick=None, runs_as="orchard_vga", field_variant=ORCHARD_VGA_FIELD),
+        quick=None, runs_as="orchard_vga", field_variant=ORCHARD_VGA_FIELD, fused=True),
     Row("orchard_vga_same_seed", ("drive", "--route", "orchard-loop:20x3", "--camera", "vga",
                                   "--repeat", "2", "--same-seed", "--no-report"),
         "two same-seed camera runs: gap of VO / fused 2-D RMSE",
         lambda d: _agree(d, "vo.rmse_2d_m", "fused.rmse_2d_m"), "issue floor 1 %",
-        quick=None),
+        quick=None, fused=True),
     Row("orchard_gps", ("drive", "--route", "orchard-loop", "--gps", "sky_view", "--no-report"),
         "sky-view GPS (docs/fusion.md): fix / RTK fraction; fused max 2-D error, m; worst "
         "error where an alley is left (dead-reckoned), m; worst once the headland's RTK "
@@ -174,13 +177,15 @@ DRIVES = (
                   f"{_fmt(_get(d, 'row_ends.max_error_m'), ' m')}; "
                   f"{_fmt(_get(d, 'row_ends.max_rtk_error_m'), ' m', 3)}",
         "1 m at the end of a 100 m row is acceptable; issue floors 0.5 m everywhere, 0.15 m "
-        "where each alley is left (with the camera, field)", quick=None, field_variant=True),
+        "where each alley is left (with the camera, field)", quick=None, field_variant=True,
+        fused=True),
     Row("rectangle_25x15_vga", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
                                 "--camera", "vga", "--no-report"),
         "VO 2-D / 3-D drift; SVO+WO+IMU 2-D, %",
         lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'))} / {_fmt(_get(d, 'vo.err_3d_pct'))}; "
                   f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
-        "libviso2 8.1 %, with IMU 1.3 % (Table 6.3: 1.09 m)", quick=None, field_variant=True),
+        "libviso2 8.1 %, with IMU 1.3 % (Table 6.3: 1.09 m)", quick=None, field_variant=True,
+        fused=True),
     Row("rectangle_25x15_vga_rtf", ("drive", "--route", "rectangle:25x15", "--speed", "0.25",
                                     "--camera", "vga", "--no-report"),
         "the same drive: real-time factor / VO ms per frame inside the drive, median",
@@ -198,7 +203,7 @@ DRIVES = (
         lambda d: f"{_fmt(_get(d, 'vo.err_2d_pct'), '', 3)} / "
                   f"{_fmt(_get(d, 'vo.err_3d_pct'), '', 3)}; "
                   f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
-        "issue 12 floor: 0.7 × 0.20 / 0.86 % = 0.14 / 0.60 %", quick=None),
+        "issue 12 floor: 0.7 × 0.20 / 0.86 % = 0.14 / 0.60 %", quick=None, fused=True),
     Row("hd720_6x4", ("drive", "--route", "rectangle:6x4", "--camera", "hd720", "--no-report"),
         "HD720 through the graph: VO frames / pairs rendered; real-time factor; VO 2-D drift",
         _hd720, "issue 12 floor: every pair, real-time factor ≥ 0.5", quick=None),
@@ -211,32 +216,32 @@ DRIVES = (
         "docs/fusion.md)",
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "fused.err_2d_pct"), " %")),
-        "never worse than WO (issue 13)", quick=None, field_variant=True),
+        "never worse than WO (issue 13)", quick=None, field_variant=True, fused=True),
     Row("orchard_wo_imu_rl", ("drive", "--route", "orchard-loop", "--fusion", "wo_imu_rl",
                               "--no-report"),
         "the same with robot_localization's parameters only (`wo_imu_rl`, shipped until "
-        "23 Dec): WO / WO + IMU 2-D drift, %",
+        "23 Dec; the wheels' twist since 25 Dec): WO / WO + IMU 2-D drift, %",
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "fused.err_2d_pct"), " %")),
-        "never worse than WO (issue 13)", quick=None, field_variant=True),
+        "never worse than WO (issue 13)", quick=None, field_variant=True, fused=True),
     Row("orchard_heading_bias", ("drive", "--route", "orchard-loop", "--fusion",
                                  "wo_imu_heading_bias", "--no-report"),
         "opt-in heading filter with bias states, one hypothesis (docs/fusion.md): WO / WO + IMU "
         "2-D drift, %",
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "fused.err_2d_pct"), " %")),
-        "never worse than WO (issue 13)", quick=None, field_variant=True),
+        "never worse than WO (issue 13)", quick=None, field_variant=True, fused=True),
     Row("camera_slip", ("drive", "--route", "rectangle:10x8", "--seed", "21", "--camera", "vga",
                         "--set", "base.odom_var_slip_gain=30", "--no-report"),
-        "opt-in wheel covariance that follows slip, gain 30 (docs/fusion.md): WO / VO / "
-        "SVO+WO+IMU 2-D drift, %",
+        "the wheel covariance that follows slip, gain 30 (the base's default since 25 Dec, "
+        "docs/fusion.md): WO / VO / SVO+WO+IMU 2-D drift, %",
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "vo.err_2d_pct"), " %", 3),
                         _fmt(_get(d, "fused.err_2d_pct"), " %", 3)),
         "never worse than the best source (issue 13)", quick=None, field_variant=True),
     Row("camera_slip_off", ("drive", "--route", "rectangle:10x8", "--seed", "21", "--camera",
                             "vga", "--set", "base.odom_var_slip_gain=0", "--no-report"),
-        "the same drive with gain 0 (as shipped)",
+        "the same drive with gain 0 (the default until 25 Dec)",
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "vo.err_2d_pct"), " %", 3),
                         _fmt(_get(d, "fused.err_2d_pct"), " %", 3)),
@@ -249,7 +254,7 @@ DRIVES = (
                   f"{_fmt(_get(d, 'fault.back_after_wall_s'), '', 1)}; "
                   f"{_fmt(_get(d, 'fused.rmse_2d_m'), '', 3)} / "
                   f"{_fmt(_get(d, 'fused.rmse_3d_m'), '', 3)} m",
-        "issue floors: back within 5 s, 3-D within 1.5 × 2-D", quick=None),
+        "issue floors: back within 5 s, 3-D within 1.5 × 2-D", quick=None, fused=True),
     Row("icr_sweep", ("drive", "--route", "icr-sweep", "--no-report"),
         "with avoidance: steering rate the base commanded (/joint_commands) / the servos "
         "did (/joint_states), rad/s (limit 6.3); smallest wheel speed sent / measured while "
@@ -440,6 +445,19 @@ def _older_physics(argv: tuple[str, ...], date_utc: str) -> bool:
     return "drive" in argv and date_utc < TWIN_PHYSICS_SINCE
 
 
+#: when the fusion's inputs last changed: the base's slip covariance on by default, the
+#: camera-less files fusing the wheels' twist (docs/fusion.md, *The slip covariance by
+#: default*); a fused figure measured before it, on a command that does not set the gain
+#: itself, says so
+WHEEL_COVARIANCE_SINCE = "2026-12-25 00:50 UTC"
+
+
+def _older_wheel_covariance(row: Row, date_utc: str) -> bool:
+    """A fused figure of a drive measured before the wheel covariance default changed."""
+    pinned = any("base.odom_var_slip_gain" in a for a in row.argv)
+    return row.fused and not pinned and date_utc < WHEEL_COVARIANCE_SINCE
+
+
 def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
     """A row's figure from its saved run, or what to run to measure it."""
     path = out / "runs" / f"{row.stem}.json"
@@ -452,6 +470,8 @@ def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
         value += f" ({date[:10]}, before the 24 Dec camera defaults)"
     elif _older_physics(row.argv, date):
         value += f" ({date[:16]} UTC, before the twin's 24 Dec integrator change)"
+    elif _older_wheel_covariance(row, date):
+        value += f" ({date[:16]} UTC, before the 25 Dec wheel covariance default)"
     return value, {"command": saved["command"], "figure": row.figure, "value": value,
                    "wall_s": saved["wall_s"], "load_before": saved["load_before"],
                    "date_utc": saved["machine"]["date_utc"],

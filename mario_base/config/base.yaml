@@ -24,7 +24,7 @@ base_controller:
     odom_var_yaw_per_rad: 0.001
     odom_var_yaw_per_m: 0.001
     odom_slip_window_s: 1.0        # the trailing window of the wheels' Kabsch misfit (slip fraction)
-    odom_var_slip_gain: 0.0        # 0: the constant covariance above; 30 helps camera drives in the field, starves wo_imu (docs/fusion.md)
+    odom_var_slip_gain: 30.0       # the slip bound's gain (0: the constant covariance above); docs/fusion.md, *The slip covariance by default*
     odom_twist_var_linear: 0.0004
     odom_twist_var_angular: 0.0025
     odom_frame_id: odom

@@ -19,17 +19,19 @@
     static_transforms:
       imu_link: [-0.16, -0.05, 0.51, 0.0, 0.0, 0.0]
     two_d_mode: true
-    # WO positions are differenced (odom0_differential): T_prev⁻¹ T_k is the motion in the
-    # robot frame even when WO's own heading has drifted (the thesis: "the rotational estimation
-    # of WO has failed"), and the filter re-integrates it with the IMU's yaw. Fused as absolute
-    # x, y the WO drift would pass straight through and the IMU yaw could not correct it.
-    # WO's heading change is fused too (yaw, differential → vyaw): in the twin the wheels'
-    # heading is better than the AHRS's over a drive (docs/fusion.md, *Never worse than the
-    # best source*).
+    # WO's twist (vx, vy, vyaw in base_link): the motion in the robot frame even when WO's own
+    # heading has drifted (the thesis: "the rotational estimation of WO has failed"), and the
+    # filter re-integrates it with the IMU's yaw. Fused as absolute x, y the WO drift would
+    # pass straight through and the IMU yaw could not correct it. The yaw rate too: in the
+    # twin the wheels' heading is better than the AHRS's over a drive (docs/fusion.md, *Never
+    # worse than the best source*). Until 25 Dec the pose was differenced (odom0_differential),
+    # the same motion; but robot_localization states a differenced pose's variance as the sum
+    # of the two absolute pose covariances, which grow without bound, and with the base's slip
+    # covariance (on since then) the wheels' velocity was starved (docs/fusion.md, *The slip
+    # covariance by default*). The twist's covariance is the step's own.
     odom0: /wheel/odom
-    odom0_differential: true
-    odom0_config: [true, true, false,  false, false, true,
-                  false, false, false,  false, false, false,  false, false, false]
+    odom0_config: [false, false, false,  false, false, false,
+                  true, true, false,  false, false, true,  false, false, false]
     odom0_queue_size: 10
     imu0: /imu/data
     imu0_config: [false, false, false,  false, false, true,

@@ -103,7 +103,7 @@ def _run(params, **drive):
 
 
 def test_without_gain_it_is_the_constant_model():
-    odom, covs, _ = _run(BaseParams(), radius_scale=(1.02, 1, 1, 1))
+    odom, covs, _ = _run(BaseParams(odom_var_slip_gain=0.0), radius_scale=(1.02, 1, 1, 1))
     state = OdomState.origin()
     readings = list(_drive((0.4, 0.0, 0.0), 25.0, radius_scale=(1.02, 1, 1, 1)))
     for (_, s0, a0), (_, s1, a1) in pairwise(readings):
@@ -115,12 +115,13 @@ def test_without_gain_it_is_the_constant_model():
 def test_a_slipping_wheel_grows_the_covariance_as_a_bias_and_good_wheels_do_not():
     gain = BaseParams(odom_var_slip_gain=1.0)
     _, good_covs, good_twists = _run(gain, quantise=True)
-    _, const_covs, _ = _run(BaseParams(), quantise=True)
+    _, const_covs, _ = _run(BaseParams(odom_var_slip_gain=0.0), quantise=True)
     # Good wheels (counts only): within 10 % of the constant model after 10 m
     assert good_covs[-1][1, 1] < 1.1 * const_covs[-1][1, 1]
 
     bad, bad_covs, bad_twists = _run(gain, radius_scale=(1.02, 1, 1, 1), quantise=True)
-    _, bad_const_covs, _ = _run(BaseParams(), radius_scale=(1.02, 1, 1, 1), quantise=True)
+    _, bad_const_covs, _ = _run(BaseParams(odom_var_slip_gain=0.0),
+                                radius_scale=(1.02, 1, 1, 1), quantise=True)
     # The bound grows linearly: ρ·s over the 10 m driven (not √s, as white noise would)
     assert bad.slip_fraction > 1e-3
     assert math.isclose(bad.slip_bound_m, bad.slip_fraction * 10.0, rel_tol=0.1)
@@ -130,6 +131,16 @@ def test_a_slipping_wheel_grows_the_covariance_as_a_bias_and_good_wheels_do_not(
     assert bad_covs[-1][0, 0] > 3 * bad_const_covs[-1][0, 0]
     # and the twist's variance says so too: (ρ·v)² on top of the constant
     assert bad_twists[-1][0, 0] > good_twists[-1][0, 0] + (0.4 * 2.5e-3) ** 2
+
+
+def test_the_heading_bound_stops_at_half_a_turn_and_the_position_bound_does_not():
+    """A wheel that keeps slipping at a large gain: past π a heading bound says nothing more
+    (without the limit it reached 40 rad on the field 165 m loop at the default gain)."""
+    odom, covs, _ = _run(BaseParams(odom_var_slip_gain=3000.0), radius_scale=(1.02, 1, 1, 1))
+    assert odom.slip_bound_rad == pytest.approx(math.pi)
+    assert math.sqrt(covs[-1][2, 2]) < math.pi + 0.1
+    half = len(covs) // 2
+    assert covs[-1][0, 0] > 1.5 * covs[half][0, 0]  # the position's goes on growing
 
 
 def test_a_replayed_stamp_reanchors_without_motion():
@@ -149,7 +160,8 @@ def test_bad_slip_parameters_are_refused_by_name(name, value):
 
 
 def test_the_recorded_wheel_odometry_is_what_wheel_odometry_gives_over_its_joint_states():
-    """bags/mixed, recorded by the base node on the twin: the pure core reproduces it."""
+    """bags/mixed, recorded by the base node on the twin: the pure core reproduces it (with
+    the gain it was recorded with, 0: the slip covariance became the default later)."""
     from pathlib import Path
 
     from mario_tools.bag.reader import BagReader
@@ -157,7 +169,7 @@ def test_the_recorded_wheel_odometry_is_what_wheel_odometry_gives_over_its_joint
 
     bag = Path(__file__).resolve().parents[2] / "bags" / "mixed"
     ours = {round(stamp, 6): (odom.state.pose[:2].copy(), odom.state.covariance.copy())
-            for stamp, odom, _ in wheel_odometry_over_bag(bag, BaseParams())}
+            for stamp, odom, _ in wheel_odometry_over_bag(bag, BaseParams(odom_var_slip_gain=0.0))}
     recorded: list[tuple[float, np.ndarray, np.ndarray]] = []
     with BagReader(bag) as reader:
         for _, msg in reader.decoded(["/wheel/odom"]):

@@ -104,11 +104,11 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
 
 
 @pytest.mark.parametrize(("name", "sources"), [
-    ("wo_imu.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+    ("wo_imu.yaml", {"odom0": ("/wheel/odom", ["vx", "vy", "vyaw"]),
                      "imu0": ("/imu/data", ["yaw"])}),
-    ("wo_imu_rl.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+    ("wo_imu_rl.yaml", {"odom0": ("/wheel/odom", ["vx", "vy", "vyaw"]),
                         "imu0": ("/imu/data", ["yaw"])}),
-    ("wo_imu_gps.yaml", {"odom0": ("/wheel/odom", ["x", "y", "yaw"]),
+    ("wo_imu_gps.yaml", {"odom0": ("/wheel/odom", ["vx", "vy", "vyaw"]),
                          "imu0": ("/imu/data", ["yaw"]), "odom1": ("/odometry/gps", ["x", "y"])}),
     ("svo_wo_imu_gps.yaml", {"odom0": ("/vo/odom", ["x", "y", "z"]),
                              "odom1": ("/wheel/odom", ["x", "y"]),

@@ -57,7 +57,7 @@ def _drive(rng: np.random.Generator, seconds: float = 90.0):
         v, w = 0.5, (0.35 if 45.0 <= t < 45.0 + math.pi / 0.35 else 0.0)
         x += v * math.cos(yaw) * dt
         y += v * math.sin(yaw) * dt
-        # WO reads 2 % long: its motion in the robot frame is scaled (differential fusion).
+        # WO reads 2 % long: its motion in the robot frame is scaled (pose and twist alike).
         wo_x += 1.02 * v * math.cos(yaw) * dt
         wo_y += 1.02 * v * math.sin(yaw) * dt
         yaw += w * dt
@@ -65,7 +65,7 @@ def _drive(rng: np.random.Generator, seconds: float = 90.0):
         wo.append(OdometryMeasurement(
             "odom0", t, "odom", "base_link", np.array([wo_x, wo_y, 0.0]),
             quaternion_from_rpy(0, 0, yaw), np.eye(6) * 1e-3,
-            np.array([v, 0, 0]), np.array([0, 0, w]), np.eye(6) * 1e-3))
+            np.array([1.02 * v, 0, 0]), np.array([0, 0, w]), np.eye(6) * 1e-3))
         if k % 5 == 0:
             imu.append(ImuMeasurement(
                 "imu0", t + 0.001, "imu_link",

@@ -63,7 +63,47 @@ def test_wo_imu_corrects_the_wheel_odometry_heading_drift() -> None:
     assert wo_err > 0.05  # WO alone: > 5 % of the 72 m path (the thesis's WO: 11.8 %)
     assert fused_err < 0.01  # WO + IMU: under 1 % (the thesis: 1.87 %)
     assert np.all(states[:, 2] == 0.0)  # 2-D
-    # Why the file differences WO: fused as absolute x, y the drift passes straight through.
-    params["odom0_differential"] = False
+    # Why the file fuses WO's motion (its twist): as absolute x, y the drift passes through.
+    params["odom0_config"] = [True, True, False, False, False, True] + [False] * 9
     _, absolute, _ = run_filter(parse_params(params), records)
     assert np.linalg.norm(absolute[-1, :2] - truth[-1]) / path > 0.05
+
+
+def test_wo_imu_follows_the_wheels_when_their_pose_covariance_has_grown() -> None:
+    """The base's slip covariance lets the wheels' pose covariance grow to hundreds of metres
+    over a long field drive (docs/base.md). The camera-off file fuses the wheels' twist,
+    whose covariance is the step's own, so that growth must not matter: where the robot
+    stops and starts, the fused position follows the wheels. (A differenced pose takes the
+    sum of the two absolute covariances as its variance, robot_localization's rule; on the
+    field 165 m loop that starved the filter, 0.45 → 6.6 m, docs/fusion.md, *The slip
+    covariance by default*. This straight drive's diagonal covariance does not reproduce
+    that: it needs the heading's part of the bound.)"""
+    dt, x, psi = 0.02, 0.0, 0.0
+    truth, wo, imu = [], [], []
+    for k in range(int(120.0 / dt)):
+        t = k * dt
+        v = 0.6 if (t % 15.0) < 10.0 else 0.0  # stop and go: 10 s at 0.6 m/s, 5 s stopped
+        x += v * dt
+        # 2 m per metre driven, 96 m after the 48 m drive: the field 165 m loop's wheels
+        # reached 130-400 m at the default slip gain (docs/fusion.md)
+        sigma = 2.0 * x + 0.03
+        cov = np.diag([sigma ** 2, sigma ** 2, 1e-3, 1e-3, 1e-3, min(0.1 * x + 0.03, 3.0) ** 2])
+        truth.append((t, x))
+        wo.append(OdometryMeasurement(
+            "odom0", t, "odom", "base_link", np.array([x, 0.0, 0.0]),
+            quaternion_from_rpy(0, 0, psi), cov, np.array([v, 0, 0]), np.zeros(3),
+            np.eye(6) * 4e-4))
+        if k % 5 == 0:
+            imu.append(ImuMeasurement(
+                "imu0", t + 0.001, "imu_link", orientation_xyzw=quaternion_from_rpy(0, 0, psi),
+                orientation_covariance=np.eye(3) * 1e-4, angular_velocity_radps=np.zeros(3),
+                linear_acceleration_mps2=np.array([0.0, 0.0, 9.80665])))
+    records = sorted(wo + imu, key=lambda r: r.stamp_s)
+    params = load_params_file(CONFIG_DIR / "wo_imu.yaml")
+    t_true, x_true = np.array(truth).T
+
+    def worst_m(params: dict) -> float:
+        t_s, states, _ = run_filter(parse_params(params), records)
+        return float(np.max(np.abs(states[:, 0] - np.interp(t_s, t_true, x_true))))
+
+    assert worst_m(params) < 0.05  # 5 cm at worst, as with a small covariance

@@ -116,3 +116,31 @@ def test_a_drive_measured_before_the_twin_physics_changed_says_so(tmp_path):
     assert f"(2026-12-24 16:40 UTC, {mark})" in line
     kitti = next(ln for ln in text.splitlines() if ln.startswith("| `mario vo-eval "))
     assert mark not in kitti
+
+
+def test_a_fused_figure_measured_before_the_wheel_covariance_default_says_so(tmp_path):
+    """The slip covariance's default moved fused figures only: a fused cell measured before
+    it says so; a cell without the fusion's output (tracking), or one whose command sets the
+    gain itself, does not."""
+    figures = _figures()
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    before = "2026-12-24 23:30 UTC"
+    assert figures.TWIN_PHYSICS_SINCE < before < figures.WHEEL_COVARIANCE_SINCE
+    result = {"wheel_odom": {"err_2d_pct": 0.6}, "vo": {"err_2d_pct": 0.1},
+              "fused": {"err_2d_pct": 0.2},
+              "tracking": {"vx_pct": 1.0, "vy_pct": 1.2, "wz_pct": 1.9}}
+    for stem in ("rectangle_25x15", "mixed", "camera_slip_off"):
+        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
+                 "machine": {"date_utc": before}, "result": result}
+        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    text, _ = figures.table(tmp_path, quick=False, sections=["drives"])
+    mark = "before the 25 Dec wheel covariance default"
+
+    def line(start: str) -> str:
+        return next(ln for ln in text.splitlines() if ln.startswith(start))
+
+    assert mark in line("| `mario drive --route rectangle:25x15 --speed 0.25` ")
+    assert mark not in line("| `mario drive --route mixed --repeat 5` ")
+    assert mark not in line("| `mario drive --route rectangle:10x8 --seed 21 --camera vga "
+                            "--set base.odom_var_slip_gain=0` ")
