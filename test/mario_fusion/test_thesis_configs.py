@@ -76,8 +76,8 @@ def test_wo_imu_follows_the_wheels_when_their_pose_covariance_has_grown() -> Non
     stops and starts, the fused position follows the wheels. (A differenced pose takes the
     sum of the two absolute covariances as its variance, robot_localization's rule; on the
     field 165 m loop that starved the filter, 0.45 → 6.6 m, docs/fusion.md, *The slip
-    covariance by default*. This straight drive's diagonal covariance does not reproduce
-    that: it needs the heading's part of the bound.)"""
+    covariance by default*. Synthetic drives like this one do not reproduce that, not even
+    with the base's own covariances: it needs the field's wheels and AHRS.)"""
     dt, x, psi = 0.02, 0.0, 0.0
     truth, wo, imu = [], [], []
     for k in range(int(120.0 / dt)):
