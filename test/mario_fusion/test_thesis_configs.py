@@ -78,7 +78,7 @@ def test_wo_imu_follows_the_wheels_when_their_pose_covariance_has_grown() -> Non
     field 165 m loop that starved the filter, 0.45 → 6.6 m, docs/fusion.md, *The slip
     covariance by default*. Synthetic drives like this one do not reproduce that, not even
     with the base's own covariances: it needs the field's wheels and AHRS.)"""
-    dt, x, psi = 0.02, 0.0, 0.0
+    dt, x = 0.02, 0.0
     truth, wo, imu = [], [], []
     for k in range(int(120.0 / dt)):
         t = k * dt
@@ -91,19 +91,16 @@ def test_wo_imu_follows_the_wheels_when_their_pose_covariance_has_grown() -> Non
         truth.append((t, x))
         wo.append(OdometryMeasurement(
             "odom0", t, "odom", "base_link", np.array([x, 0.0, 0.0]),
-            quaternion_from_rpy(0, 0, psi), cov, np.array([v, 0, 0]), np.zeros(3),
+            quaternion_from_rpy(0, 0, 0), cov, np.array([v, 0, 0]), np.zeros(3),
             np.eye(6) * 4e-4))
         if k % 5 == 0:
             imu.append(ImuMeasurement(
-                "imu0", t + 0.001, "imu_link", orientation_xyzw=quaternion_from_rpy(0, 0, psi),
+                "imu0", t + 0.001, "imu_link", orientation_xyzw=quaternion_from_rpy(0, 0, 0),
                 orientation_covariance=np.eye(3) * 1e-4, angular_velocity_radps=np.zeros(3),
                 linear_acceleration_mps2=np.array([0.0, 0.0, 9.80665])))
     records = sorted(wo + imu, key=lambda r: r.stamp_s)
-    params = load_params_file(CONFIG_DIR / "wo_imu.yaml")
     t_true, x_true = np.array(truth).T
-
-    def worst_m(params: dict) -> float:
-        t_s, states, _ = run_filter(parse_params(params), records)
-        return float(np.max(np.abs(states[:, 0] - np.interp(t_s, t_true, x_true))))
-
-    assert worst_m(params) < 0.05  # 5 cm at worst, as with a small covariance
+    t_s, states, _ = run_filter(parse_params(load_params_file(CONFIG_DIR / "wo_imu.yaml")),
+                                records)
+    worst_m = np.max(np.abs(states[:, 0] - np.interp(t_s, t_true, x_true)))
+    assert worst_m < 0.05  # 5 cm at worst, as with a small covariance
