@@ -29,12 +29,15 @@ def _quat(yaw: float) -> np.ndarray:
 def _drive(vo_delay_s: float, seed: int = 0) -> tuple[list[object], float]:
     """30 s: 5 s straight at 0.5 m/s, a spot turn of π/2 at 0.5 rad/s, again and again.
     The AHRS 10 mrad off with its 6 mrad of noise, the gyro 1 mrad/s biased, the wheels
-    turning 1 % too far, VO exact at 10 Hz and arriving 0.5–1.5 × ``vo_delay_s`` after its
+    turning 1 % too far, VO exact at 10 Hz (its twist the mean rate since its previous frame,
+    as the VO node publishes it: an instantaneous rate was 21 mrad short at each turn's end,
+    which sampled between two frames) and arriving 0.5–1.5 × ``vo_delay_s`` after its
     stamp (a pair's processing time varies). Returns the records in arrival order and the
     true final heading (rad)."""
     rng = np.random.default_rng(seed)
     records: list[object] = []
     x = y = psi = 0.0
+    vo_psi, vo_t = 0.0, 0.0  # VO's previous frame: its twist is the mean since then
     for k in range(int(30 * RATE_HZ)):
         t = k / RATE_HZ
         turning = 5.0 <= t % 10.0 < 5.0 + math.pi
@@ -57,10 +60,12 @@ def _drive(vo_delay_s: float, seed: int = 0) -> tuple[list[object], float]:
             pose_covariance=np.eye(6) * 1e-4, twist_covariance=np.eye(6) * 2.5e-3,
             received_s=t + 1e-6))
         if k % 5 == 0:
+            vo_rate = (psi - vo_psi) / (t - vo_t) if k else 0.0
+            vo_psi, vo_t = psi, t
             records.append(OdometryMeasurement(
                 "odom0", t, position_m=np.array([x, y, 0.0]), orientation_xyzw=_quat(psi),
                 linear_velocity_mps=np.array([v, 0.0, 0.0]),
-                angular_velocity_radps=np.array([0.0, 0.0, w]),
+                angular_velocity_radps=np.array([0.0, 0.0, vo_rate]),
                 pose_covariance=np.eye(6) * 1e-5, twist_covariance=np.eye(6) * 3e-6,
                 received_s=t + vo_delay_s * rng.uniform(0.5, 1.5) + 2e-6))
     records.sort(key=lambda r: r.received_s)
