@@ -266,6 +266,47 @@ def heading_segments(gt: Trajectory, estimates: dict[str, Trajectory],
     return out
 
 
+
+def heading_growth(gt: Trajectory, est: Trajectory, stated_rate_var: NDArray[np.float64],
+                   horizons_s: tuple[float, ...] = (10.0, 30.0, 100.0)
+                   ) -> list[dict[str, float]]:
+    """How fast an estimate's heading error grows, against what its samples state
+    (docs/fusion.md, *VO's yaw rate has no bias*).
+
+    ``stated_rate_var`` (N,): each of ``est``'s samples' stated yaw-rate variance ((rad/s)²,
+    the twist covariance's yaw entry; a negative or non-finite one counts as 0) over the
+    span since the sample before. Per horizon h, over every window [t, t + h] of the
+    estimate's stamps inside the ground truth: the RMS change of the heading error
+    (``actual_rad``) and the square root of the mean summed stated variance × dt²
+    (``stated_rad``): equal for an unbiased source whose per-sample errors are independent
+    and as large as stated. A horizon longer than the drive is left out.
+    """
+    t = est.t_s
+    inside = (t >= gt.t_s[0]) & (t <= gt.t_s[-1])
+    var = np.asarray(stated_rate_var, dtype=np.float64)
+    if var.shape != t.shape:
+        msg = f"stated_rate_var has shape {var.shape}, the estimate {t.shape}"
+        raise metrics.MetricsError(msg)
+    dt = np.diff(t, prepend=t[0])
+    stated = np.cumsum(np.where(np.isfinite(var) & (var > 0.0), var, 0.0) * dt * dt)[inside]
+    t = t[inside]
+    if t.size < 2:
+        return []
+    true_yaw = np.interp(t, gt.t_s, _yaw_unwrapped(gt))
+    error = _yaw_unwrapped(est)[inside] - true_yaw
+    out = []
+    for h in horizons_s:
+        end = np.searchsorted(t, t + h)
+        ok = end < t.size
+        if not ok.any():
+            continue
+        change = error[end[ok]] - error[ok]
+        out.append({"horizon_s": float(h),
+                    "actual_rad": float(np.sqrt(np.mean(change ** 2))),
+                    "stated_rad": float(np.sqrt(np.mean(stated[end[ok]] - stated[ok]))),
+                    "windows": int(ok.sum())})
+    return out
+
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
     """(first, last) indices of each run of True."""
     idx = np.flatnonzero(mask)

@@ -47,13 +47,16 @@
     imu0_queue_size: 10
     imu0_remove_gravitational_acceleration: true
     imu0_relative: true         # the first AHRS yaw is the zero, as in wo_imu.yaml
-    # The AHRS yaw (imu0, fused relative) gets a Gauss-Markov error state; VO's, the wheels'
-    # and the gyro's yaw rates each a bias state. AHRS and gyro: their specifications
+    # The AHRS yaw (imu0, fused relative) gets a Gauss-Markov error state; the wheels' and
+    # the gyro's yaw rates each a bias state. AHRS and gyro: their specifications
     # (mario_sim/sensor_models.py ImuNoise: AHRS wander 0.015 rad, tau 120 s, white 6 mrad;
     # gyro 4 mrad/s white, bias 2 mrad/s over 300 s, walk 2 sigma^2 / tau). VO: its rate at
     # the variance each frame states (about 4 mrad/s; rate_noise is only a floor, and a failed
-    # frame states 1 (rad/s)^2); VO has no rate bias of its own, so a small one (0.5 mrad/s).
-    # The wheels and the second hypothesis: as in wo_imu.yaml.
+    # frame states 1 (rad/s)^2), and no bias (sigma and walk 0): stereo VO's heading error is
+    # the random walk of its frames' errors, which their stated variance already carries. A
+    # bias prior (0.5 mrad/s until 25 Dec) let the filter call any slow disagreement with the
+    # AHRS VO's bias, and down a 78 m alley the AHRS won (docs/fusion.md, *VO's yaw rate has
+    # no bias*). The wheels and the second hypothesis: as in wo_imu.yaml.
     heading_bias:
       heading_source: imu0
       bias_sigma: 0.015
@@ -62,8 +65,8 @@
       yaw_acceleration_noise: 1.0
       rate_sources: [odom0, odom1, imu0]
       rate_noise: [0.001, 0.011, 0.004]
-      rate_bias_walk: [1.0e-8, 1.0e-7, 2.7e-8]
-      rate_bias_sigma: [0.0005, 0.003, 0.002]
+      rate_bias_walk: [0.0, 1.0e-7, 2.7e-8]
+      rate_bias_sigma: [0.0, 0.003, 0.002]
       rate_turn_noise: [0.0, 0.00275, 0.0]
       exact_rate_source: odom1
       exact_rate_noise: 0.002

@@ -43,12 +43,14 @@
     imu0_queue_size: 10
     imu0_remove_gravitational_acceleration: true
     imu0_relative: true         # the first AHRS yaw is the zero, as in wo_imu.yaml
-    # The AHRS yaw (imu0, fused relative) gets a Gauss-Markov error state; VO's and the gyro's
-    # yaw rates each a bias state. AHRS and gyro: their specifications (mario_sim/
+    # The AHRS yaw (imu0, fused relative) gets a Gauss-Markov error state; the gyro's yaw
+    # rate a bias state. AHRS and gyro: their specifications (mario_sim/
     # sensor_models.py ImuNoise: AHRS wander 0.015 rad, tau 120 s, white 6 mrad; gyro 4 mrad/s
     # white, bias 2 mrad/s over 300 s, walk 2 sigma^2 / tau). VO: its rate at the variance each
     # frame states (about 4 mrad/s; rate_noise is only a floor, and a failed frame states
-    # 1 (rad/s)^2); VO has no rate bias of its own, so a small one (0.5 mrad/s).
+    # 1 (rad/s)^2), and no bias (sigma and walk 0): its heading error is the random walk of
+    # its frames' errors, which their stated variance carries (docs/fusion.md, *VO's yaw
+    # rate has no bias*; a 0.5 mrad/s bias prior until 25 Dec).
     heading_bias:
       heading_source: imu0
       bias_sigma: 0.015
@@ -57,5 +59,5 @@
       yaw_acceleration_noise: 1.0
       rate_sources: [odom0, imu0]
       rate_noise: [0.001, 0.004]
-      rate_bias_walk: [1.0e-8, 2.7e-8]
-      rate_bias_sigma: [0.0005, 0.002]
+      rate_bias_walk: [0.0, 2.7e-8]
+      rate_bias_sigma: [0.0, 0.002]

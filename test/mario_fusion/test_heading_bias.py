@@ -614,3 +614,36 @@ def test_a_late_track_sample_is_refiltered_before_the_fix_of_its_stamp() -> None
         finals.append([hb.heading_rad, *hb.track_m, hb.fixes_used])
     assert core.stats.heading_refiltered > 0
     np.testing.assert_allclose(finals[1], finals[0], rtol=0.0, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["svo_wo_imu", "svo_wo_imu_gps", "svo_wo_imu_heading_bias"])
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_camera_files_keep_vos_heading_down_an_alley_the_ahrs_bends(name: str,
+                                                                         seed: int) -> None:
+    """A 150 s straight at 0.5 m/s with no fix: the AHRS's error ramps to +20 mrad in the
+    first 30 s and stays (1.3 σ of its own 15 mrad wander model, as the trellis posts and
+    its wander bent it in the field loop: docs/fusion.md, *VO's yaw rate has no bias*).
+    VO's rate is unbiased and as noisy as it states, 1.5 mrad/s per 10 Hz frame: a heading
+    random walk of 5.8 mrad σ over the alley. The shipped camera files keep the heading's
+    RMS within 1.5 σ of that walk. With the rate-bias state VO had until 25 Dec (0.5 mrad/s
+    prior, walk 1e-8) the filter put the disagreement on VO's bias and followed the AHRS:
+    an RMS of 15 mrad on these seeds."""
+    from mario_fusion.config import load_params_file
+    from mario_tools.drive import fusion_config_path
+
+    config = parse_params(load_params_file(fusion_config_path(name))).heading_bias
+    assert config is not None and config.heading_source == "imu0"
+    hb = heading_filter(config)
+    rng = np.random.default_rng(seed)
+    vo_noise_radps, duration_s = 0.0015, 150.0
+    headings = []
+    for k in range(int(duration_s * RATE_HZ)):
+        t = k / RATE_HZ
+        if k % 5 == 0:
+            hb.add_rate("odom0", t, rng.normal(0.0, vo_noise_radps),
+                        stated_variance=vo_noise_radps ** 2,
+                        velocity_mps=np.array([0.5, 0.0]))
+        hb.add_heading(t, 0.02 * min(t / 30.0, 1.0) + rng.normal(0.0, AHRS.yaw_noise_rad))
+        headings.append(hb.heading_rad)
+    vo_walk_rad = vo_noise_radps * 0.1 * math.sqrt(duration_s * 10.0)
+    assert _rms(np.array(headings)) < 1.5 * vo_walk_rad

@@ -52,3 +52,39 @@ def test_figures_use_only_the_driven_window():
     out = summarise(rec, wall_s=1.0)
     assert out["distance_m"] == pytest.approx(10.0)
     assert out["duration_s"] == pytest.approx(10.0)
+
+
+def _yaw_trajectory(t: np.ndarray, yaw: np.ndarray) -> Trajectory:
+    quat = np.c_[np.zeros((t.size, 2)), np.sin(yaw / 2.0), np.cos(yaw / 2.0)]
+    return Trajectory(t, np.zeros((t.size, 3)), quat)
+
+
+@pytest.mark.parametrize("bias_rad_s", [0.0, 0.002])
+def test_heading_growth_matches_a_random_walk_as_stated_and_shows_a_bias(bias_rad_s):
+    """An estimate whose heading is the truth plus a random walk of independent 10 Hz
+    rate errors (σ 4 mrad/s, as stated): its error grows as stated, √(n)·σ·dt, at every
+    horizon. With a 2 mrad/s bias on top, the 100 s growth is the bias's 0.2 rad, not the
+    walk's 13 mrad: the ratio grows with the horizon."""
+    from mario_tools.drive_metrics import heading_growth
+    rng = np.random.default_rng(3)
+    t = np.arange(0.0, 6000.0, 0.1)  # 60 windows of the longest horizon: its RMS to ~10 %
+    truth = 0.3 * np.sin(t / 40.0)
+    sigma = 0.004
+    walk = np.cumsum(rng.normal(0.0, sigma, t.size) * 0.1) + bias_rad_s * t
+    rows = heading_growth(_yaw_trajectory(t, truth), _yaw_trajectory(t, truth + walk),
+                          np.full(t.size, sigma ** 2))
+    assert [r["horizon_s"] for r in rows] == [10.0, 30.0, 100.0]
+    for r in rows:
+        assert r["stated_rad"] == pytest.approx(sigma * 0.1 * np.sqrt(r["horizon_s"] / 0.1),
+                                                rel=0.01)
+        expected = np.hypot(r["stated_rad"], bias_rad_s * r["horizon_s"])
+        assert r["actual_rad"] == pytest.approx(expected, rel=0.25)
+
+
+def test_heading_growth_leaves_out_a_horizon_longer_than_the_drive():
+    from mario_tools.drive_metrics import heading_growth
+    t = np.arange(0.0, 50.0, 0.1)
+    gt = _yaw_trajectory(t, np.zeros(t.size))
+    rows = heading_growth(gt, gt, np.full(t.size, 1e-6))
+    assert [r["horizon_s"] for r in rows] == [10.0, 30.0]
+    assert all(r["actual_rad"] == 0.0 for r in rows)
