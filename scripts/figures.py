@@ -238,14 +238,16 @@ DRIVES = (
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "vo.err_2d_pct"), " %", 3),
                         _fmt(_get(d, "fused.err_2d_pct"), " %", 3)),
-        "never worse than the best source (issue 13)", quick=None, field_variant=True),
+        "never worse than the best source (issue 13)", quick=None, field_variant=True,
+        fused=True),
     Row("camera_slip_off", ("drive", "--route", "rectangle:10x8", "--seed", "21", "--camera",
                             "vga", "--set", "base.odom_var_slip_gain=0", "--no-report"),
         "the same drive with gain 0 (the default until 25 Dec)",
         lambda d: _join(_fmt(_get(d, "wheel_odom.err_2d_pct"), " %"),
                         _fmt(_get(d, "vo.err_2d_pct"), " %", 3),
                         _fmt(_get(d, "fused.err_2d_pct"), " %", 3)),
-        "never worse than the best source (issue 13)", quick=None, field_variant=True),
+        "never worse than the best source (issue 13)", quick=None, field_variant=True,
+        fused=True),
     Row("vo_kill", ("drive", "--route", "rectangle:10x6", "--speed", "0.4", "--camera", "vga",
                     "--kill", "vo@40", "--no-report"),
         "VO SIGKILLed at 40 s and respawned (docs/fusion.md, *Losing a source*): back after "
@@ -427,11 +429,10 @@ def _options_changed(before: tuple[str, ...], after: tuple[str, ...]) -> str:
 CAMERA_DEFAULTS_SINCE = "2026-12-24 02:00 UTC"
 
 
-def _older_camera_defaults(argv: tuple[str, ...], date_utc: str) -> bool:
-    """A drive with the camera on the default VO and fusion, measured before they changed."""
-    pinned = "vo.keyframe_max_frames=1" in argv  # the old settings, spelled out
-    return ("drive" in argv and "--camera" in argv and not pinned
-            and date_utc < CAMERA_DEFAULTS_SINCE)  # "YYYY-MM-DD HH:MM UTC" sorts as text
+def _older_camera_defaults(row: Row) -> bool:
+    """A drive with the camera on the default VO and fusion."""
+    pinned = "vo.keyframe_max_frames=1" in row.argv  # the old settings, spelled out
+    return "drive" in row.argv and "--camera" in row.argv and not pinned
 
 
 #: when the twin's physics last changed (Euler integrator, wheel servo kv 3: docs/sim.md, *The
@@ -440,9 +441,9 @@ def _older_camera_defaults(argv: tuple[str, ...], date_utc: str) -> bool:
 TWIN_PHYSICS_SINCE = "2026-12-24 22:13 UTC"
 
 
-def _older_physics(argv: tuple[str, ...], date_utc: str) -> bool:
-    """A drive on the twin measured before its physics last changed."""
-    return "drive" in argv and date_utc < TWIN_PHYSICS_SINCE
+def _older_physics(row: Row) -> bool:
+    """A drive on the twin."""
+    return "drive" in row.argv
 
 
 #: when the fusion's inputs last changed: the base's slip covariance on by default, the
@@ -452,10 +453,43 @@ def _older_physics(argv: tuple[str, ...], date_utc: str) -> bool:
 WHEEL_COVARIANCE_SINCE = "2026-12-25 00:50 UTC"
 
 
-def _older_wheel_covariance(row: Row, date_utc: str) -> bool:
-    """A fused figure of a drive measured before the wheel covariance default changed."""
+def _older_wheel_covariance(row: Row) -> bool:
+    """A fused figure of a drive whose command does not set the slip gain."""
     pinned = any("base.odom_var_slip_gain" in a for a in row.argv)
-    return row.fused and not pinned and date_utc < WHEEL_COVARIANCE_SINCE
+    return row.fused and not pinned
+
+
+#: when the camera files' heading filter stopped giving VO's yaw rate a bias state
+#: (docs/fusion.md, *VO's yaw rate has no bias*): a fused camera figure on the default
+#: fusion measured before it says so
+VO_RATE_BIAS_SINCE = "2026-12-25 03:35 UTC"
+
+
+def _older_vo_rate_bias(row: Row) -> bool:
+    """A fused figure of a camera drive on one of the svo_* files with the heading filter."""
+    fusion = row.argv[row.argv.index("--fusion") + 1] if "--fusion" in row.argv else ""
+    return (row.fused and "--camera" in row.argv
+            and fusion in ("", "svo_wo_imu", "svo_wo_imu_gps", "svo_wo_imu_heading_bias"))
+
+
+#: (since, which rows, what the cell says) for each change that moved saved figures, newest
+#: last; a cell gets the first whose change came after it was measured. "YYYY-MM-DD HH:MM
+#: UTC" sorts as text.
+STALE_MARKERS: tuple[tuple[str, Callable[[Row], bool], str], ...] = (
+    (CAMERA_DEFAULTS_SINCE, _older_camera_defaults, "before the 24 Dec camera defaults"),
+    (TWIN_PHYSICS_SINCE, _older_physics, "before the twin's 24 Dec integrator change"),
+    (WHEEL_COVARIANCE_SINCE, _older_wheel_covariance,
+     "before the 25 Dec wheel covariance default"),
+    (VO_RATE_BIAS_SINCE, _older_vo_rate_bias, "before the 25 Dec VO rate-bias change"),
+)
+
+
+def _stale(row: Row, date_utc: str) -> str | None:
+    """What a cell measured at ``date_utc`` says it predates, or None when it is current."""
+    for since, applies, text in STALE_MARKERS:
+        if date_utc < since and applies(row):
+            return text
+    return None
 
 
 def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
@@ -466,12 +500,9 @@ def _cell(row: Row, out: Path) -> tuple[str, dict[str, Any] | None]:
     saved = json.loads(path.read_text())
     value = row.read(saved["result"])
     date = saved["machine"]["date_utc"]
-    if _older_camera_defaults(row.argv, date):
-        value += f" ({date[:10]}, before the 24 Dec camera defaults)"
-    elif _older_physics(row.argv, date):
-        value += f" ({date[:16]} UTC, before the twin's 24 Dec integrator change)"
-    elif _older_wheel_covariance(row, date):
-        value += f" ({date[:16]} UTC, before the 25 Dec wheel covariance default)"
+    stale = _stale(row, date)
+    if stale is not None:
+        value += f" ({date[:16]} UTC, {stale})"
     return value, {"command": saved["command"], "figure": row.figure, "value": value,
                    "wall_s": saved["wall_s"], "load_before": saved["load_before"],
                    "date_utc": saved["machine"]["date_utc"],

@@ -84,7 +84,7 @@ def test_a_camera_cell_measured_before_the_camera_defaults_changed_says_so(tmp_p
 
     old = row("drive --route rectangle:25x15 --speed 0.25 --camera vga")
     assert old.count("before the 24 Dec camera defaults") == 1  # the ideal cell, not the field
-    assert "(2026-12-22, before the 24 Dec camera defaults)" in old
+    assert "(2026-12-22 14:35 UTC, before the 24 Dec camera defaults)" in old
     # the old settings spelled out, and a drive without the camera, are not marked
     mark = "before the 24 Dec camera defaults"
     assert mark not in row("drive --route rectangle:25x15 --speed 0.25 --camera vga --set "
@@ -144,3 +144,35 @@ def test_a_fused_figure_measured_before_the_wheel_covariance_default_says_so(tmp
     assert mark not in line("| `mario drive --route mixed --repeat 5` ")
     assert mark not in line("| `mario drive --route rectangle:10x8 --seed 21 --camera vga "
                             "--set base.odom_var_slip_gain=0` ")
+
+
+def test_a_fused_camera_figure_measured_before_vos_rate_bias_change_says_so(tmp_path):
+    """The VO rate-bias change moved the camera files' fused figures only: a fused camera
+    cell measured before it says so; a camera-less cell, or one on another fusion file,
+    does not, and neither does a cell measured after it."""
+    figures = _figures()
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    before = "2026-12-25 03:00 UTC"
+    assert figures.WHEEL_COVARIANCE_SINCE < before < figures.VO_RATE_BIAS_SINCE
+    result = {"wheel_odom": {"err_2d_pct": 0.6}, "vo": {"err_2d_pct": 0.1, "err_3d_pct": 0.3},
+              "fused": {"err_2d_pct": 0.2}}
+    for stem, date in (("rectangle_25x15_vga", before), ("rectangle_25x15", before),
+                       ("rectangle_25x15_vga_f2f", before),
+                       ("camera_slip", "2026-12-25 05:00 UTC")):
+        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
+                 "machine": {"date_utc": date}, "result": result}
+        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    text, _ = figures.table(tmp_path, quick=False, sections=["drives"])
+    mark = "before the 25 Dec VO rate-bias change"
+
+    def line(start: str) -> str:
+        return next(ln for ln in text.splitlines() if ln.startswith(start))
+
+    assert f"(2026-12-25 03:00 UTC, {mark})" in line(
+        "| `mario drive --route rectangle:25x15 --speed 0.25 --camera vga` ")
+    assert mark not in line("| `mario drive --route rectangle:25x15 --speed 0.25` ")
+    assert mark not in line("| `mario drive --route rectangle:25x15 --speed 0.25 --camera vga "
+                            "--set vo.keyframe_max_frames=1")
+    assert mark not in line("| `mario drive --route rectangle:10x8 --seed 21 --camera vga --set "
+                            "base.odom_var_slip_gain=30` ")
