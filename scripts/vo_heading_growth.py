@@ -37,7 +37,8 @@ def main(argv: list[str] | None = None) -> int:
     vo_sensor = next(s.name for s in config.sensors if s.topic == "/vo/odom")
     for bag in args.bags:
         gt, estimates, _ = trajectories_from_bag(bag)
-        frames = [r for r in records_from_bag(bag, config) if r.sensor == vo_sensor]
+        frames = sorted((r for r in records_from_bag(bag, config) if r.sensor == vo_sensor),
+                        key=lambda r: r.stamp_s)
         stamps = np.array([r.stamp_s for r in frames])
         var = np.array([r.twist_covariance[5, 5] for r in frames])
         vo = estimates["vo"]  # the same /vo/odom messages: at its stamps, exact
