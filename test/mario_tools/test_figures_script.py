@@ -43,6 +43,16 @@ def test_field_variants_add_only_the_preset_and_have_their_own_runs():
     assert {"mixed_field", "rectangle_25x15_field", "orchard_vga_field"} <= stems
 
 
+def _save_runs(tmp_path, dated: dict[str, str], result: dict) -> None:
+    """tmp_path/runs/STEM.json for each stem, measured at its date, all with ``result``."""
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    for stem, date in dated.items():
+        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
+                 "machine": {"date_utc": date}, "result": result}
+        (runs / f"{stem}.json").write_text(json.dumps(saved))
+
+
 def test_table_has_a_field_column_and_says_what_was_not_measured(tmp_path):
     figures = _figures()
     runs = tmp_path / "runs"
@@ -65,17 +75,12 @@ def test_table_has_a_field_column_and_says_what_was_not_measured(tmp_path):
 
 def test_a_camera_cell_measured_before_the_camera_defaults_changed_says_so(tmp_path):
     figures = _figures()
-    runs = tmp_path / "runs"
-    runs.mkdir()
-    result = {"vo": {"err_2d_pct": 0.3, "err_3d_pct": 0.5}, "fused": {"err_2d_pct": 0.2}}
-    for stem, date in (("rectangle_25x15_vga", "2026-12-22 14:35 UTC"),
-                       ("rectangle_25x15_vga_field", "2026-12-24 03:00 UTC"),
-                       ("rectangle_25x15_vga_f2f", "2026-12-22 14:35 UTC"),
-                       ("rectangle_25x15", "2026-12-16 18:15 UTC")):
-        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
-                 "machine": {"date_utc": date},
-                 "result": {**result, "wheel_odom": {"err_2d_pct": 0.6}}}
-        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    result = {"vo": {"err_2d_pct": 0.3, "err_3d_pct": 0.5}, "fused": {"err_2d_pct": 0.2},
+              "wheel_odom": {"err_2d_pct": 0.6}}
+    _save_runs(tmp_path, {"rectangle_25x15_vga": "2026-12-22 14:35 UTC",
+                          "rectangle_25x15_vga_field": "2026-12-24 03:00 UTC",
+                          "rectangle_25x15_vga_f2f": "2026-12-22 14:35 UTC",
+                          "rectangle_25x15": "2026-12-16 18:15 UTC"}, result)
     text, _ = figures.table(tmp_path, quick=False, sections=["drives"])
     lines = text.splitlines()
 
@@ -97,17 +102,12 @@ def test_a_drive_measured_before_the_twin_physics_changed_says_so(tmp_path):
     """Every drive's figures moved with the integrator change: an older drive cell says it
     was measured before, a newer one does not, and a data row (not a drive) never does."""
     figures = _figures()
-    runs = tmp_path / "runs"
-    runs.mkdir()
     before, after = "2026-12-24 16:40 UTC", "2026-12-24 23:00 UTC"
     assert before < figures.TWIN_PHYSICS_SINCE < after
     result = {"wheel_odom": {"err_2d_pct": 0.6}, "fused": {"err_2d_pct": 0.2},
               "kitti": {"t_err_pct": 0.66}}
-    for stem, date in (("rectangle_25x15", before), ("rectangle_25x15_field", after),
-                       ("kitti", before)):
-        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
-                 "machine": {"date_utc": date}, "result": result}
-        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    _save_runs(tmp_path, {"rectangle_25x15": before, "rectangle_25x15_field": after,
+                          "kitti": before}, result)
     text, _ = figures.table(tmp_path, quick=False, sections=["drives", "data"])
     line = next(ln for ln in text.splitlines()
                 if ln.startswith("| `mario drive --route rectangle:25x15 --speed 0.25` "))
@@ -123,17 +123,13 @@ def test_a_fused_figure_measured_before_the_wheel_covariance_default_says_so(tmp
     it says so; a cell without the fusion's output (tracking), or one whose command sets the
     gain itself, does not."""
     figures = _figures()
-    runs = tmp_path / "runs"
-    runs.mkdir()
     before = "2026-12-24 23:30 UTC"
     assert figures.TWIN_PHYSICS_SINCE < before < figures.WHEEL_COVARIANCE_SINCE
     result = {"wheel_odom": {"err_2d_pct": 0.6}, "vo": {"err_2d_pct": 0.1},
               "fused": {"err_2d_pct": 0.2},
               "tracking": {"vx_pct": 1.0, "vy_pct": 1.2, "wz_pct": 1.9}}
-    for stem in ("rectangle_25x15", "mixed", "camera_slip_off"):
-        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
-                 "machine": {"date_utc": before}, "result": result}
-        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    _save_runs(tmp_path, dict.fromkeys(("rectangle_25x15", "mixed", "camera_slip_off"), before),
+               result)
     text, _ = figures.table(tmp_path, quick=False, sections=["drives"])
     mark = "before the 25 Dec wheel covariance default"
 
@@ -151,18 +147,13 @@ def test_a_fused_camera_figure_measured_before_vos_rate_bias_change_says_so(tmp_
     cell measured before it says so; a camera-less cell, or one on another fusion file,
     does not, and neither does a cell measured after it."""
     figures = _figures()
-    runs = tmp_path / "runs"
-    runs.mkdir()
     before = "2026-12-25 03:00 UTC"
     assert figures.WHEEL_COVARIANCE_SINCE < before < figures.VO_RATE_BIAS_SINCE
     result = {"wheel_odom": {"err_2d_pct": 0.6}, "vo": {"err_2d_pct": 0.1, "err_3d_pct": 0.3},
               "fused": {"err_2d_pct": 0.2}}
-    for stem, date in (("rectangle_25x15_vga", before), ("rectangle_25x15", before),
-                       ("rectangle_25x15_vga_f2f", before),
-                       ("camera_slip", "2026-12-25 05:00 UTC")):
-        saved = {"command": ["mario"], "wall_s": 1.0, "load_before": [0, 0, 0],
-                 "machine": {"date_utc": date}, "result": result}
-        (runs / f"{stem}.json").write_text(json.dumps(saved))
+    _save_runs(tmp_path, {"rectangle_25x15_vga": before, "rectangle_25x15": before,
+                          "rectangle_25x15_vga_f2f": before,
+                          "camera_slip": "2026-12-25 05:00 UTC"}, result)
     text, _ = figures.table(tmp_path, quick=False, sections=["drives"])
     mark = "before the 25 Dec VO rate-bias change"
 
