@@ -77,3 +77,24 @@ def test_filtered_odometry_layout() -> None:
     assert is_finite_odometry(msg)
     msg.twist.twist.linear.x = float("nan")
     assert not is_finite_odometry(msg)
+
+
+def test_the_offline_runners_output_records_are_the_messages_the_node_publishes() -> None:
+    """A chain of filters replayed offline (the Filtered stage feeding SVO + WO + IMU) must
+    see the records a subscriber to the node's topic would read, field for field."""
+    from mario_fusion.config import parse_params
+    from mario_fusion.offline import output_records
+
+    cfg = parse_params({"world_frame": "odom", "base_link_frame_output": "base_footprint",
+                        "odom0": "/vo/odom", "odom0_config": [True] * 6 + [False] * 9})
+    state = np.arange(15, dtype=float) * 0.1
+    cov = _sym(15, 7)
+    (rec,) = output_records(cfg, "odom0", np.array([4.0]), state[None], cov[None])
+    msg = filtered_odometry_to_ros(FilterOutput(4.0, state, cov), "odom", "base_footprint")
+    back = odometry_from_ros(msg, "odom0")
+    assert (rec.sensor, rec.stamp_s, rec.frame_id, rec.child_frame_id) == (
+        back.sensor, back.stamp_s, back.frame_id, back.child_frame_id)
+    for name in ("position_m", "orientation_xyzw", "pose_covariance", "linear_velocity_mps",
+                 "angular_velocity_radps", "twist_covariance"):
+        np.testing.assert_allclose(getattr(rec, name), getattr(back, name), atol=1e-12,
+                                   err_msg=name)
