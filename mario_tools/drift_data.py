@@ -170,29 +170,48 @@ def _sorted(records: list[Any]) -> list[Any]:
     return sorted(records, key=lambda r: r.received_s if r.received_s is not None else r.stamp_s)
 
 
-def filtered_trajectory(log_path: str | Path, corrected: Trajectory) -> Trajectory:
-    """SVO_ANFIS-Filtered: the svo_filtered.yaml EKF stage run over the corrected VO."""
-    from mario_fusion.offline import run_filter
-    from mario_tools.evaluate import trajectory_from_states
+def filtered_records(log_path: str | Path, corrected: Trajectory,
+                     sensor: str = "odom0") -> list[Any]:
+    """SVO_ANFIS-Filtered as the vo_smoother node publishes it on /vo/odom_filtered: the
+    svo_filtered.yaml EKF over the corrected VO, one odometry record per sample with the
+    state's pose, twist and covariances (:func:`mario_fusion.offline.output_records`), as
+    ``sensor``'s, arriving at the tick that published it (the VO frame's arrival, rounded
+    up to the smoother's timer)."""
+    from mario_fusion.offline import output_records, run_filter
 
     cfg = _fusion_config("svo_filtered")
     # svo_wo_imu reads /vo/odom as odom0: the raw VO records are the template
     tpl = [r for r in _bag_records(str(log_path), "svo_wo_imu") if r.sensor == "odom0"]
     recs = _sorted(_track_records(corrected, "odom0", tpl))
-    t_s, states, _ = run_filter(cfg, recs)
-    return trajectory_from_states(t_s, states)
+    ticks: list[float] = []
+    t_s, states, covs = run_filter(cfg, recs, tick_times_s=ticks)
+    return output_records(cfg, sensor, t_s, states, covs, ticks)
+
+
+def records_trajectory(records: list[Any]) -> Trajectory:
+    """The poses of odometry records as a trajectory, in stamp order."""
+    order = sorted(range(len(records)), key=lambda k: records[k].stamp_s)
+    return Trajectory(np.array([records[k].stamp_s for k in order]),
+                      np.array([records[k].position_m for k in order]),
+                      np.array([records[k].orientation_xyzw for k in order]))
 
 
 def fused_trajectory(log_path: str | Path, vo_track: Trajectory | None,
-                     config: str = "svo_wo_imu") -> Trajectory:
-    """The SVO + WO + IMU EKF (Table 8.1 case D) with odom0 taken from ``vo_track``
-    (None: the bag's own /vo/odom)."""
+                     config: str = "svo_wo_imu", vo_records: list[Any] | None = None
+                     ) -> Trajectory:
+    """The SVO + WO + IMU EKF (Table 8.1 case D) with odom0 taken from ``vo_track`` (its
+    poses with the raw VO records' twist and covariance), or from ``vo_records`` as they
+    are (e.g. :func:`filtered_records`), or with both None from the bag's own /vo/odom."""
     from mario_fusion.offline import run_filter
     from mario_tools.evaluate import trajectory_from_states
 
+    if vo_track is not None and vo_records is not None:
+        raise ValueError("fused_trajectory: give vo_track or vo_records, not both")
     cfg = _fusion_config(config)
     recs = list(_bag_records(str(log_path), config))
     if vo_track is not None:
         recs = _sorted(_vo_replaced(recs, "odom0", vo_track))
+    elif vo_records is not None:
+        recs = _sorted([r for r in recs if r.sensor != "odom0"] + list(vo_records))
     t_s, states, _ = run_filter(cfg, recs)
     return trajectory_from_states(t_s, states)

@@ -38,9 +38,10 @@ def evaluate_bag(model: DriftModel, bag: str | Path, filtered: bool = True,
     """Raw VO, corrected VO, (Filtered), and with ``cases`` the two fusion chains."""
     from mario_tools.drift_data import (
         corrected_trajectory,
-        filtered_trajectory,
+        filtered_records,
         fused_trajectory,
         read_drive,
+        records_trajectory,
     )
 
     log = read_drive(str(bag))
@@ -52,8 +53,8 @@ def evaluate_bag(model: DriftModel, bag: str | Path, filtered: bool = True,
     out["clipped_frames_pct"] = 100.0 * float(outside.mean()) if len(outside) else 0.0
     filt = None
     if filtered or cases:
-        filt = filtered_trajectory(bag, corr)
-        out["vo_corrected_filtered"] = _drift(log.gt, filt)
+        filt = filtered_records(bag, corr)
+        out["vo_corrected_filtered"] = _drift(log.gt, records_trajectory(filt))
     for key in ("vo_corrected", "vo_corrected_filtered"):
         if key in out:
             out[key]["reduction_3d_pct"] = reduction_pct(out["vo"]["rmse_3d_m"],
@@ -62,10 +63,11 @@ def evaluate_bag(model: DriftModel, bag: str | Path, filtered: bool = True,
                                                          out[key]["rmse_2d_m"])
     if cases:
         out["SVO+WO+IMU"] = _drift(log.gt, fused_trajectory(bag, None))
-        # the Filtered stage at the VO's own stamps: same rate and covariance as raw VO
+        # the Filtered stage's own messages, as the main filter reads /vo/odom_filtered in
+        # the graph (until 25 Dec: its poses at VO's stamps with raw VO's rate and covariance)
         assert filt is not None
-        t = log.vo.t_s[(log.vo.t_s >= filt.t_s[0]) & (log.vo.t_s <= filt.t_s[-1])]
-        out["SVO_corr-Filtered+WO+IMU"] = _drift(log.gt, fused_trajectory(bag, filt.at(t)))
+        out["SVO_corr-Filtered+WO+IMU"] = _drift(log.gt, fused_trajectory(bag, None,
+                                                                          vo_records=filt))
     return out
 
 

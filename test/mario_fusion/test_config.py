@@ -123,7 +123,8 @@ def test_peer_yaml_files_parse_with_no_unknown_names(shared_data: Path) -> None:
                             "odom1": ("/wheel/odom", ["x", "y"]),
                             "imu0": ("/imu/data", ["roll", "pitch", "yaw"])}),
     ("svo_filtered.yaml", {"odom0": ("/vo/odom_corrected",
-                                     ["x", "y", "z", "roll", "pitch", "yaw"])}),
+                                     ["x", "y", "z", "roll", "pitch", "yaw",
+                                      "vx", "vy", "vz", "vroll", "vpitch", "vyaw"])}),
 ])
 def test_thesis_configurations_table_8_1(name: str, sources: dict) -> None:
     names = ["x", "y", "z", "roll", "pitch", "yaw", "vx", "vy", "vz",
