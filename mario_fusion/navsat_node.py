@@ -232,7 +232,8 @@ class NavsatNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
-    """Start the node; exit 0 on Ctrl-C, 1 when the parameters cannot work."""
+    """Start the node; exit 0 on Ctrl-C, 2 when the parameters cannot work (as every node of
+    the graph does)."""
     rclpy.init(args=args)
     node = None
     try:
@@ -240,7 +241,7 @@ def main(args: list[str] | None = None) -> int:
         rclpy.spin(node)
     except FusionConfigError as err:
         print(f"{NODE_NAME}: cannot start: {err}", file=sys.stderr)
-        return 1
+        return 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except RCLError:  # the signal handler shut the context down mid-wait (rclpy's race)

@@ -168,7 +168,7 @@ def test_node_refuses_unknown_parameters(ros_domain: int) -> None:
     proc = subprocess.run(
         [sys.executable, "-m", "mario_fusion.navsat_node", "--ros-args", "-p",
          "magnetic_declination_radian:=0.04"], capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 1
+    assert proc.returncode == 2
     assert "unknown navsat_transform parameters ['magnetic_declination_radian']" in proc.stderr
 
 

@@ -37,7 +37,7 @@ def test_fusion_node_with_no_sources_refuses_to_start(ros_domain):
     proc = subprocess.run([sys.executable, "-m", "mario_fusion.fusion_node", "--ros-args",
                            "-p", "use_sim_time:=true"], env=graph_env(ros_domain),
                           capture_output=True, text=True, timeout=60, check=False)
-    assert proc.returncode == 1
+    assert proc.returncode == 2
     assert "nothing to fuse" in proc.stderr
 
 
