@@ -116,9 +116,15 @@ def _kitti_spread(d: dict[str, Any]) -> str:
 
 
 def _hd720(d: dict[str, Any]) -> str:
-    """HD720 drive: VO frames / pairs rendered; real-time factor; VO 2-D drift %."""
-    return (f"{_get(d, 'vo_frames.total')} / {_get(d, 'vo_frames.pairs_rendered')}; "
-            f"{_fmt(d.get('sim_rtf'), '', 2)}; {_fmt(_get(d, 'vo.err_2d_pct'), ' %', 3)}")
+    """HD720 drive: VO frames / pairs rendered; real-time factor; VO 2-D drift %. Repeated
+    (``each``): the frames of the first run and how many runs got every pair to VO."""
+    runs = d.get("each") or [d]
+    frames = f"{_get(runs[0], 'vo_frames.total')} / {_get(runs[0], 'vo_frames.pairs_rendered')}"
+    if len(runs) > 1:
+        whole = sum(_get(r, "vo_frames.total") == _get(r, "vo_frames.pairs_rendered")
+                    for r in runs)
+        frames += f" (every pair in {whole} of {len(runs)} runs)"
+    return f"{frames}; {_fmt(d.get('sim_rtf'), '', 2)}; {_fmt(_get(d, 'vo.err_2d_pct'), ' %', 3)}"
 
 
 SHORT = ("drive", "--route", "rectangle:2x1")
@@ -204,11 +210,14 @@ DRIVES = (
                   f"{_fmt(_get(d, 'vo.err_3d_pct'), '', 3)}; "
                   f"{_fmt(_get(d, 'fused.err_2d_pct'))}",
         "issue 12 floor: 0.7 × 0.20 / 0.86 % = 0.14 / 0.60 %", quick=None, fused=True),
-    Row("hd720_6x4", ("drive", "--route", "rectangle:6x4", "--camera", "hd720", "--no-report"),
-        "HD720 through the graph: VO frames / pairs rendered; real-time factor; VO 2-D drift",
+    # the real-time factor spreads from run to run (0.50-0.65 on two days): three runs, one seed
+    Row("hd720_6x4", ("drive", "--route", "rectangle:6x4", "--camera", "hd720", "--repeat", "3",
+                      "--same-seed", "--no-report"),
+        "HD720 through the graph, three runs: VO frames / pairs rendered; real-time factor; VO "
+        "2-D drift",
         _hd720, "issue 12 floor: every pair, real-time factor ≥ 0.5", quick=None),
     Row("hd720_6x4_msaa0", ("drive", "--route", "rectangle:6x4", "--camera", "hd720",
-                            "--msaa", "0", "--no-report"),
+                            "--msaa", "0", "--repeat", "3", "--same-seed", "--no-report"),
         "the same without antialiasing (`--msaa 0`, docs/sim.md)", _hd720,
         "issue 12 floor: every pair, real-time factor ≥ 0.5", quick=None),
     Row("orchard_wo_imu", ("drive", "--route", "orchard-loop", "--no-report"),
