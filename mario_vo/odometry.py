@@ -152,8 +152,9 @@ class StereoOdometry:
     def reseed(self, key: int) -> None:
         """Take the RANSAC and bucketing draws from (``params.seed``, ``key``) from here on:
         with the frame's stamp as key a frame's draws no longer depend on how many frames
-        (or failed ones) came before it."""
-        self._rng = np.random.default_rng([self.params.seed, key])
+        (or failed ones) came before it. A negative key (a stamp before the epoch) is taken
+        modulo 2⁶⁴: numpy's seeds must be non-negative."""
+        self._rng = np.random.default_rng([self.params.seed, key % 2**64])
 
     def reset(self) -> None:
         """Forget the reference pair (the next pair initialises); the pose is kept."""

@@ -42,6 +42,7 @@ from mario_vo.extrinsics import (
 from mario_vo.geometry import so3_log
 from mario_vo.kernels import warm_up as warm_up_kernels
 from mario_vo.odometry import FrameResult, StereoOdometry
+from mario_vo.pairing import StereoPairer
 from mario_vo.params import VoParams
 
 NODE_NAME = conv.NODE_NAME
@@ -99,7 +100,7 @@ class StereoVoNode(Node):
 
         self._vo: StereoOdometry | None = None
         self._info: dict[str, CameraInfo] = {}
-        self._pending: dict[int, dict[str, Image]] = {}
+        self._pairer: StereoPairer[Image] = StereoPairer(self._max_pending)
         self._pose = np.eye(4)
         self._pose_cov = np.eye(6) * 0.0
         self._ref_stamp_ns: int | None = None
@@ -121,9 +122,9 @@ class StereoVoNode(Node):
         # made, so a pair and its camera_info that arrive together meet the info already in
         # (images first cost every drive its first pair: "camera_info missing")
         self.create_subscription(CameraInfo, "/stereo/left/camera_info",
-                                 lambda m: self._info.__setitem__("left", m), sd)
+                                 lambda m: self._on_info("left", m), sd)
         self.create_subscription(CameraInfo, "/stereo/right/camera_info",
-                                 lambda m: self._info.__setitem__("right", m), sd)
+                                 lambda m: self._on_info("right", m), sd)
         self.create_subscription(Image, "/stereo/left/image_rect",
                                  lambda m: self._on_image("left", m), sd)
         self.create_subscription(Image, "/stereo/right/image_rect",
@@ -154,18 +155,18 @@ class StereoVoNode(Node):
         self.destroy_subscription(self._resume_sub)
         self._resume_sub = None
 
-    # -- pairing ---------------------------------------------------------------------------
+    # -- pairing (mario_vo.pairing: a pair waits one pair's time for its camera_info) -------
+    def _on_info(self, side: str, msg: CameraInfo) -> None:
+        self._info[side] = msg
+        for pair in self._pairer.add_info(side):
+            self._process(pair.stamp_ns, pair.left, pair.right)
+
     def _on_image(self, side: str, msg: Image) -> None:
-        stamp = conv.stamp_to_ns(msg.header.stamp)
-        slot = self._pending.setdefault(stamp, {})
-        slot[side] = msg
-        if "left" in slot and "right" in slot:
-            del self._pending[stamp]
-            for old in [s for s in self._pending if s < stamp]:  # older halves never pair now
-                del self._pending[old]
-            self._process(stamp, slot["left"], slot["right"])
-        while len(self._pending) > self._max_pending:
-            del self._pending[min(self._pending)]
+        ready, given_up = self._pairer.add_image(side, conv.stamp_to_ns(msg.header.stamp), msg)
+        for pair in given_up:
+            self._process(pair.stamp_ns, pair.left, pair.right)  # reports the missing info
+        for pair in ready:
+            self._process(pair.stamp_ns, pair.left, pair.right)
 
     # -- one pair --------------------------------------------------------------------------
     def _process(self, stamp_ns: int, left_msg: Image, right_msg: Image) -> None:

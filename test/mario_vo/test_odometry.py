@@ -210,3 +210,16 @@ def test_a_blurred_frame_fails_and_vo_resumes(pairs: list, poses: list[np.ndarra
     assert not after[-1].failed
     gt = true_increment(poses[3], poses[4])
     assert np.linalg.norm(after[-1].T_k[:3, 3] - gt[:3, 3]) < 0.006
+
+
+def test_a_stamp_before_the_epoch_seeds_the_draws_like_any_other(pairs: list) -> None:
+    """The node reseeds each frame from its stamp; a negative one crashed numpy's seeding
+    (found when a held pair of the node test, stamped before the epoch, was processed)."""
+    def increment(key: int) -> np.ndarray:
+        vo = StereoOdometry(CAM)
+        vo.reseed(key)
+        vo.process(*pairs[0])
+        vo.reseed(key)
+        return vo.process(*pairs[1]).T_k
+
+    assert np.array_equal(increment(-1_900_000_000), increment(2**64 - 1_900_000_000))

@@ -6,6 +6,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -70,12 +71,20 @@ def test_node_publishes_odometry_quality_and_failure_reports(vo_nodes) -> None:
         _wait(lambda: False, 0.5, spin)
         assert fused_pub.get_subscription_count() == 0
 
+        def stamp_of(k: int) -> Any:
+            return conv.ns_to_stamp(1_000_000_000 + k * 100_000_000)
+
+        def publish_info(stamp: Any) -> None:
+            pub["li"].publish(conv.camera_info_to_ros(CAM, False, stamp, "left_optical"))
+            pub["ri"].publish(conv.camera_info_to_ros(CAM, True, stamp, "right_optical"))
+
         def send(k: int, left: np.ndarray, right: np.ndarray, info: bool = True,
-                 required: bool = True) -> dict | None:
-            stamp = conv.ns_to_stamp(1_000_000_000 + k * 100_000_000)
+                 required: bool = True, answers: int | None = None) -> dict | None:
+            """Pair k (with its camera_info first, unless ``info`` is False); the report
+            that follows, which must be of pair ``answers`` (default: k)."""
+            stamp = stamp_of(k)
             if info:
-                pub["li"].publish(conv.camera_info_to_ros(CAM, False, stamp, "left_optical"))
-                pub["ri"].publish(conv.camera_info_to_ros(CAM, True, stamp, "right_optical"))
+                publish_info(stamp)
                 _wait(lambda: False, 0.2, spin)
             n = len(quality)
             pub["r"].publish(conv.image_to_ros(right, stamp, "right_optical"))
@@ -85,22 +94,30 @@ def test_node_publishes_odometry_quality_and_failure_reports(vo_nodes) -> None:
                 return None
             assert got, f"no quality for frame {k}"
             q = conv.quality_from_ros(quality[-1])
-            assert q["stamp_ns"] == conv.stamp_to_ns(stamp)
+            assert q["stamp_ns"] == conv.stamp_to_ns(stamp_of(k if answers is None else answers))
             return q
 
-        # images before any camera_info: a failure report saying so (best effort: retry if the
-        # very first image is lost while the match settles)
-        for attempt in range(5):
-            qm = send(attempt - 30, *pairs[0], info=False, required=False)
+        # images before any camera_info: the pair waits one pair's time for it, and when the
+        # next pair comes without one too, the first is reported failed, saying so (best
+        # effort: an image may be lost while the match settles, so go on until one is)
+        qm, k = None, -30
+        assert send(k, *pairs[0], info=False, required=False) is None  # held, not failed
+        for _attempt in range(5):
+            k += 1
+            qm = send(k, *pairs[0], info=False, required=False, answers=k - 1)
             if qm is not None:
                 break
         assert qm is not None and qm["failed"] and "camera_info missing" in qm["reason"]
-        # sensor-data QoS is best effort: the very first camera_info may be lost while the
-        # match settles; the node must then say so, and initialise on a retry
-        for attempt in range(5):
-            q0 = send(attempt - 10, *pairs[0])
-            if "camera_info missing" not in q0["reason"]:
+        # pair k is held now: a camera_info that comes after it (the first one is lost when
+        # its subscription matches after the images': the 25 Dec field drive) lets it go
+        # on, before the pair that brought the info, so VO starts on it
+        n = len(quality)
+        for _attempt in range(5):
+            publish_info(stamp_of(k))
+            if _wait(lambda: len(quality) > n, 3.0, spin):
                 break
+        q0 = conv.quality_from_ros(quality[-1])
+        assert q0["stamp_ns"] == conv.stamp_to_ns(stamp_of(k))
         assert q0["failed"] and "initialising" in q0["reason"] and q0["name"] == "stereo_vo"
         for k in (1, 2):
             q = send(k, *pairs[k])
