@@ -96,11 +96,11 @@ class StereoVoNode(Node):
         self._X = optical_in_base(_plain(self.get_parameter("camera_in_base").value))
         self._odom_frame = str(self.get_parameter("odom_frame_id").value)
         self._base_frame = str(self.get_parameter("base_frame_id").value)
-        self._max_pending = max(1, int(self.get_parameter("max_pending").value))
 
         self._vo: StereoOdometry | None = None
         self._info: dict[str, CameraInfo] = {}
-        self._pairer: StereoPairer[Image] = StereoPairer(self._max_pending)
+        self._pairer: StereoPairer[Image] = StereoPairer(
+            max(1, int(self.get_parameter("max_pending").value)))
         self._pose = np.eye(4)
         self._pose_cov = np.eye(6) * 0.0
         self._ref_stamp_ns: int | None = None
@@ -163,9 +163,7 @@ class StereoVoNode(Node):
 
     def _on_image(self, side: str, msg: Image) -> None:
         ready, given_up = self._pairer.add_image(side, conv.stamp_to_ns(msg.header.stamp), msg)
-        for pair in given_up:
-            self._process(pair.stamp_ns, pair.left, pair.right)  # reports the missing info
-        for pair in ready:
+        for pair in (*given_up, *ready):  # a given-up pair reports its missing camera_info
             self._process(pair.stamp_ns, pair.left, pair.right)
 
     # -- one pair --------------------------------------------------------------------------
