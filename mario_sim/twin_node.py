@@ -66,6 +66,9 @@ class TwinNode(Node):
         # with fewer than 100 answers between lapses, stops the twin with an error instead of
         # crawling on (0: never)
         self.declare_parameter("lockstep_max_lapses", 0)
+        # a stereo pair VO has not answered after this many wall seconds is sent again (a
+        # best-effort image is lost to a reader that has not matched the twin yet); 0: never
+        self.declare_parameter("lockstep_resend_after_s", 1.0, dyn)
         # one stereo pair written as a PNG (left | right) once sim time passes save_frame_at_s
         self.declare_parameter("save_frame_path", "")
         self.declare_parameter("save_frame_at_s", 5.0, dyn)
@@ -80,6 +83,8 @@ class TwinNode(Node):
             list(self.get_parameter("lockstep_topics").value))
         self.lockstep_max_wait_s = float(self.get_parameter("lockstep_max_wait_s").value)
         self.lockstep_max_lapses = int(self.get_parameter("lockstep_max_lapses").value)
+        self.lockstep_resend_after_s = float(
+            self.get_parameter("lockstep_resend_after_s").value)
         #: how often each lockstep stream lapsed since it last answered _LAPSE_FORGIVEN times
         #: in a row (a lapse under a load burst is forgiven; a stream losing samples is not)
         self.lockstep_lapses: dict[str, int] = {}
@@ -198,12 +203,7 @@ class TwinNode(Node):
                                                       p.gps_horizontal_noise_m,
                                                       p.gps_vertical_noise_m, out.gps_reading))
         if out.stereo is not None and self.twin.camera is not None:
-            stamp = out.stereo_time_s if out.stereo_time_s is not None else t  # its capture
-            for side, image in zip(("left", "right"), out.stereo, strict=True):
-                frame = f"{side}_camera_optical_frame"
-                self._pub_info[side].publish(conv.camera_info_msg(
-                    self.twin.camera, stamp, frame, right=side == "right"))
-                self._pub_img[side].publish(conv.image_to_msg(image, stamp, frame))
+            self._publish_stereo(out)
             if self.save_frame_path and t >= self.save_frame_at_s:
                 self._save_frame(out.stereo)
         # /clock last: a node whose timer fires on this tick has the tick's samples already
@@ -215,6 +215,15 @@ class TwinNode(Node):
             self._pub_clock.publish(Clock(clock=conv.time_to_stamp(t)))
         for note in out.notes:
             self.get_logger().warning(note)
+
+    def _publish_stereo(self, out) -> None:
+        """The tick's stereo pair, each image after its camera_info."""
+        stamp = out.stereo_time_s if out.stereo_time_s is not None else out.time_s  # capture
+        for side, image in zip(("left", "right"), out.stereo, strict=True):
+            frame = f"{side}_camera_optical_frame"
+            self._pub_info[side].publish(conv.camera_info_msg(
+                self.twin.camera, stamp, frame, right=side == "right"))
+            self._pub_img[side].publish(conv.image_to_msg(image, stamp, frame))
 
     def _save_frame(self, stereo: tuple[np.ndarray, np.ndarray]) -> None:
         """Write the pair side by side (what VO saw), once."""
@@ -239,10 +248,24 @@ class TwinNode(Node):
         due = [topic for topic, lead in self.lockstep_leads.items()
                if lead <= 0 and self.last_heard_s[topic] is not None
                and getattr(out, _ANSWERS[topic]) is not None and unanswered(topic)]
-        deadline = time.monotonic() + self.lockstep_max_wait_s
+        start = time.monotonic()
+        deadline = start + self.lockstep_max_wait_s
+        resend = self.lockstep_resend_after_s
+        resend_at = start + resend if resend > 0 and out.stereo is not None else float("inf")
         while due and rclpy.ok() and time.monotonic() < deadline:
             self.executor.spin_once(timeout_sec=0.005)
             due = [t for t in due if unanswered(t)]
+            if time.monotonic() >= resend_at and any(_ANSWERS[t] == "stereo" for t in due):
+                # the pair (or its camera_info) is best effort, and a reader drops what a
+                # writer sends before the reader has matched it: send it again. VO drops a
+                # repeat of a pair it had (mario_vo.pairing), so a slow VO costs nothing.
+                self._publish_stereo(out)
+                stamp = out.stereo_time_s if out.stereo_time_s is not None else out.time_s
+                self.get_logger().warning(
+                    f"lockstep: resent the stereo pair of t={stamp:.3f} s, unanswered on "
+                    f"{[t for t in due if _ANSWERS[t] == 'stereo']} after "
+                    f"{time.monotonic() - start:.1f} s wall")
+                resend_at = time.monotonic() + resend
         for topic in due:
             self.lapse(topic)
 

@@ -358,6 +358,7 @@ def run(args: argparse.Namespace) -> int:
         result["fault"] = fault.figures()
     # a lapse puts wall-clock timing back in the loop: say so, and keep the twin's log
     lapses = result["lockstep_lapses"] = lockstep_lapses(launcher.log_path("twin"))
+    result["stereo_resends"] = stereo_resends(launcher.log_path("twin"))
     if lapses:
         progress(f"mario drive: lockstep lapsed {lapses} (the twin waited "
                  f"{overrides['twin.lockstep_max_wait_s']:g} s wall for them): this drive's "
@@ -403,6 +404,16 @@ def lockstep_lapses(twin_log: Path) -> dict[str, int]:
     for topic in _LAPSE_LINE.findall(text):
         lapses[topic] = lapses.get(topic, 0) + 1
     return lapses
+
+
+def stereo_resends(twin_log: Path) -> int:
+    """How many stereo pairs the twin sent again because VO had not answered them (a
+    best-effort image lost to a reader that had not matched yet; the figures do not change,
+    VO takes the pair from the repeat). 0 when the log is missing."""
+    try:
+        return twin_log.read_text(errors="replace").count("lockstep: resent the stereo pair")
+    except OSError:
+        return 0
 
 
 def run_repeated(args: argparse.Namespace) -> int:

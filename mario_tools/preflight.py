@@ -15,7 +15,7 @@ from typing import Any
 _TWIN_NODE_ONLY = frozenset({"use_sim_time", "wait_for_commands_s", "wait_for_listeners",
                              "wait_for_subscribers",
                              "lockstep", "lockstep_topics", "lockstep_max_wait_s",
-                             "lockstep_max_lapses",
+                             "lockstep_max_lapses", "lockstep_resend_after_s",
                              "save_frame_path", "save_frame_at_s"})
 
 

@@ -46,6 +46,7 @@ class StereoPairer(Generic[T]):
         self._halves: dict[int, dict[str, T]] = {}
         self._info: set[str] = set()
         self._waiting: Pair[T] | None = None
+        self._completed_ns: int | None = None  # the stamp of the pair completed last
 
     @property
     def missing_info(self) -> list[str]:
@@ -66,12 +67,15 @@ class StereoPairer(Generic[T]):
         """One half. Returns (pairs to process now, oldest first; pairs given up for want of
         camera_info, to report as failed)."""
         self._check(side)
+        if stamp_ns == self._completed_ns:  # a repeat of the pair already taken
+            return [], []
         slot = self._halves.setdefault(stamp_ns, {})
         slot[side] = image
         ready: list[Pair[T]] = []
         given_up: list[Pair[T]] = []
         if len(slot) == len(SIDES):
             del self._halves[stamp_ns]
+            self._completed_ns = stamp_ns
             for old in [s for s in self._halves if s < stamp_ns]:  # older halves never pair now
                 del self._halves[old]
             pair = Pair(stamp_ns, slot["left"], slot["right"])

@@ -47,3 +47,4 @@
     lockstep_topics: ["/joint_commands:0.04"]   # TOPIC:LEAD_S; lead 0 = answer before /clock
     lockstep_max_wait_s: 2.0
     lockstep_max_lapses: 0     # >0: a stream lapsing more often (< 100 answers apart) stops the twin
+    lockstep_resend_after_s: 1.0   # a stereo pair VO has not answered in this long is sent again (0: never)

@@ -14,7 +14,7 @@ from geometry_msgs.msg import Twist
 
 from mario_sim.errors import SimConfigError
 from mario_sim.twin_node import lockstep_waiting_for, parse_lockstep_topics
-from mario_tools.drive import lockstep_lapses
+from mario_tools.drive import lockstep_lapses, stereo_resends
 from mario_tools.ros_env import free_domain_id, graph_env, release_domain_id
 
 LEADS = {"/joint_commands": 0.04, "/cmd_vel": 0.12}
@@ -111,3 +111,72 @@ def test_a_start_gate_that_runs_out_says_what_it_still_waited_for(tmp_path):
     assert wanted in text, text[-2000:]
     assert "a /joint_commands publisher: False" in text
     assert "topics short of subscribers: ['/imu/data']" in text
+
+
+@pytest.mark.slow
+def test_a_stereo_pair_lost_to_vo_is_sent_again(tmp_path):
+    """A best-effort image sent before VO's reader has matched the twin is lost to VO (the
+    first pair of a drive, when discovery is slow). Lockstep waits for VO's answer to every
+    pair, so without a resend the drive stalls for lockstep_max_wait_s and VO starts a frame
+    late. The twin sends the pair again; here a consumer drops the first left image it gets,
+    and must still answer the first pair, with no lapse."""
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+    from rclpy.qos import qos_profile_sensor_data
+    from sensor_msgs.msg import Image, JointState
+
+    domain = free_domain_id()
+    log = tmp_path / "twin.log"
+    answered: list[int] = []
+    try:
+        env = graph_env(domain)
+        os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")})
+        rclpy.init()
+        node = rclpy.create_node("lossy_vo")
+        node.create_publisher(JointState, "/joint_commands", 10)  # the twin's start gate
+        quality = node.create_publisher(DiagnosticStatus, "/vo/quality", 10)
+        halves: dict[int, set[str]] = {}
+        dropped: list[int] = []
+
+        def on_image(side: str, msg: Image) -> None:
+            stamp = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+            if side == "left" and not dropped:
+                dropped.append(stamp)  # lost on the way
+                return
+            halves.setdefault(stamp, set()).add(side)
+            if len(halves[stamp]) == 2 and stamp not in answered:
+                answered.append(stamp)
+                quality.publish(DiagnosticStatus(
+                    name="vo", values=[KeyValue(key="stamp_ns", value=str(stamp))]))
+
+        for side in ("left", "right"):
+            node.create_subscription(Image, f"/stereo/{side}/image_rect",
+                                     lambda m, s=side: on_image(s, m), qos_profile_sensor_data)
+        with log.open("w") as out:
+            twin = subprocess.Popen(
+                [sys.executable, "-m", "mario_sim.twin_node", "--ros-args",
+                 "-p", "world:=flat", "-p", "camera:=vga", "-p", "lockstep:=true",
+                 "-p", "real_time_factor:=0.0", "-p", 'lockstep_topics:=["/vo/quality:0"]',
+                 "-p", "lockstep_max_wait_s:=20.0", "-p", "lockstep_resend_after_s:=0.5",
+                 "-p", "wait_for_commands_s:=30.0",
+                 "-p", 'wait_for_subscribers:=["/stereo/left/image_rect:1", '
+                       '"/stereo/right/image_rect:1"]'],
+                env=env, stdout=out, stderr=subprocess.STDOUT)
+        deadline = time.monotonic() + 90
+        while len(answered) < 3 and twin.poll() is None and time.monotonic() < deadline:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        node.destroy_node()
+        rclpy.shutdown()
+    finally:
+        if twin.poll() is None:
+            twin.terminate()
+            try:
+                twin.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                twin.kill()
+        release_domain_id(domain)
+    text = log.read_text()
+    assert len(answered) >= 3, text[-2000:]
+    assert answered[0] == dropped[0], (answered, dropped)  # the lost pair was answered...
+    assert answered == sorted(answered) and len(set(answered)) == len(answered)
+    assert stereo_resends(log) >= 1                        # ...because it came again...
+    assert lockstep_lapses(log) == {}                      # ...before the wait lapsed

@@ -59,13 +59,17 @@ def _odom(t: float, x: float) -> bytes:
     return bytes(TS.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
 
 
-def _drive(path: Path, compress: bool) -> None:
-    """Ground truth along +x at 1 m/s for 1 s (100 Hz); stereo pairs at 0.1, 0.3, 0.5 s."""
+def _drive(path: Path, compress: bool, resent: bool = False) -> None:
+    """Ground truth along +x at 1 m/s for 1 s (100 Hz); stereo pairs at 0.1, 0.3, 0.5 s
+    (``resent``: the first one sent twice, as the twin does when VO has not answered it)."""
     msgs = [(10.0 + 0.01 * k, "/ground_truth/odom", _odom(10.0 + 0.01 * k, 0.01 * k))
             for k in range(101)]
     for i, t in enumerate((10.1, 10.3, 10.5)):
         msgs.append((t, "/stereo/left/image_rect", _image(t, 10 * i, "left")))
         msgs.append((t + 1e-4, "/stereo/right/image_rect", _image(t, 10 * i + 5, "right")))
+        if resent and i == 0:  # received a moment later, stamped as the first
+            msgs.append((t + 2e-4, "/stereo/left/image_rect", _image(t, 10 * i, "left")))
+            msgs.append((t + 3e-4, "/stereo/right/image_rect", _image(t, 10 * i + 5, "right")))
         msgs.append((t, "/stereo/left/camera_info", _info(t, 0.0)))
         msgs.append((t, "/stereo/right/camera_info", _info(t, -FX * BASELINE)))
     with BagWriter(path, compress_images=compress) as w:
@@ -98,6 +102,18 @@ def test_export_kitti_layout(tmp_path: Path, compress: bool) -> None:
     np.testing.assert_allclose(poses[:, :, :3], np.tile(np.eye(3), (3, 1, 1)), atol=1e-9)
     np.testing.assert_allclose(poses[:, :, 3], [[0, 0, 0], [0, 0, 0.2], [0, 0, 0.4]],
                                atol=1e-9)
+
+
+def test_a_pair_sent_twice_is_exported_once(tmp_path: Path) -> None:
+    """The twin sends a pair again when VO has not answered it (docs/sim.md, *Time*), and a
+    recorder may hold both; the one-to-one stamp matching takes each stamp once."""
+    bag = tmp_path / "drive"
+    _drive(bag, compress=False, resent=True)
+    out = tmp_path / "kitti"
+    assert export_stereo(bag, out)["pairs"] == 3
+    np.testing.assert_allclose(np.loadtxt(out / "times.txt"), [0.0, 0.2, 0.4], atol=1e-6)
+    second = cv2.imread(str(out / "image_0" / "000001.png"), cv2.IMREAD_UNCHANGED)
+    assert second[1, 1] == 10  # the pair at 0.3 s, not the repeat of the first
 
 
 def test_body_axes_option_and_extrinsic() -> None:

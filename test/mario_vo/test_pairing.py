@@ -71,3 +71,32 @@ def test_bad_sides_and_sizes_are_refused() -> None:
         p.add_image("centre", 1, "x")
     with pytest.raises(ValueError, match="side"):
         p.add_info("middle")
+
+
+def test_a_pair_sent_again_is_not_processed_twice() -> None:
+    """The twin sends a pair again when VO has not answered it in time. VO may have had it
+    all along (only slow): the repeat is dropped, whichever half comes first, and so is a
+    repeat of a pair still waiting for its camera_info."""
+    p: StereoPairer[str] = StereoPairer()
+    p.add_info("left")
+    p.add_info("right")
+    assert [r.stamp_ns for r in _pair(p, 10)[0]] == [10]
+    assert _pair(p, 10, first="right") == ([], [])   # the repeat: nothing to process
+    assert [r.stamp_ns for r in _pair(p, 20)[0]] == [20]   # the next pair as ever
+
+    q: StereoPairer[str] = StereoPairer()
+    assert _pair(q, 10) == ([], [])                 # held for its camera_info
+    assert _pair(q, 10) == ([], [])                 # sent again: still one pair waiting
+    q.add_info("left")
+    assert [r.stamp_ns for r in q.add_info("right")] == [10]
+
+
+def test_a_half_lost_on_the_way_is_completed_by_the_pair_sent_again() -> None:
+    p: StereoPairer[str] = StereoPairer()
+    p.add_info("left")
+    p.add_info("right")
+    assert p.add_image("right", 10, "r10") == ([], [])   # the left half was lost
+    ready, given_up = p.add_image("left", 10, "l10")    # the twin sends both again...
+    assert given_up == [] and [(r.stamp_ns, r.left, r.right) for r in ready] == \
+        [(10, "l10", "r10")]
+    assert p.add_image("right", 10, "r10") == ([], [])   # ...and its right half is a repeat
