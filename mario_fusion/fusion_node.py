@@ -31,7 +31,7 @@ from rclpy._rclpy_pybind11 import RCLError
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import Imu
 
 from mario_fusion.bag_records import record_from_message
@@ -123,7 +123,12 @@ class FusionNode(Node):
         self._set_pose_sub = self.create_subscription(
             PoseWithCovarianceStamped, "set_pose", self._on_set_pose,
             QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
-        self._pub = self.create_publisher(Odometry, cfg.odometry_topic, 10)
+        # transient local: a node that joins late (a respawned VO resuming from the fused
+        # pose) gets the newest estimate even while fusion is not publishing, as in a lockstep
+        # drive holding sim time for that node; volatile subscribers match it as before
+        self._pub = self.create_publisher(Odometry, cfg.odometry_topic, QoSProfile(
+            depth=10, reliability=ReliabilityPolicy.RELIABLE,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL))
         self._accel_pub = (self.create_publisher(AccelWithCovarianceStamped, "accel/filtered", 10)
                            if cfg.publish_acceleration else None)
         self._diag_pub = (self.create_publisher(DiagnosticArray, "/diagnostics", 10)

@@ -24,9 +24,10 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 
 from mario_vo import ros_conversions as conv
@@ -42,11 +43,14 @@ from mario_vo.extrinsics import (
 from mario_vo.geometry import so3_log
 from mario_vo.kernels import warm_up as warm_up_kernels
 from mario_vo.odometry import FrameResult, StereoOdometry
-from mario_vo.pairing import StereoPairer
+from mario_vo.pairing import Pair, StereoPairer
 from mario_vo.params import VoParams
 
 NODE_NAME = conv.NODE_NAME
 _RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+#: the newest sample only, kept for a reader that joins late (fusion publishes so)
+_LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Variance given to the start pose and to frames whose covariance is not finite.
 _FALLBACK_VAR = 1e-2
 #: the launcher's respawn counter (mario_tools.launcher.RESPAWN_ENV): > 0 after a crash
@@ -107,12 +111,23 @@ class StereoVoNode(Node):
         self._published_start = False
         #: the pose to resume from after a respawn: (pose (4, 4), body covariance (6, 6))
         self._resume: tuple[np.ndarray, np.ndarray] | None = None
-        self._resume_sub = None
+        self._resume_subs: list = []  # while a respawned VO waits for its start pose
+        #: a respawned VO's first pair, held until the resume pose comes (one pair's time)
+        self._held_for_resume: Pair[Image] | None = None
+        self._resume_wait_over = False
         resume_topic = str(self.get_parameter("resume_from_topic").value)
         respawns = os.environ.get(_RESPAWN_ENV, "0")
         if resume_topic and respawns.isdigit() and int(respawns) > 0:
-            self._resume_sub = self.create_subscription(Odometry, resume_topic,
-                                                        self._on_resume_pose, 10)
+            # two readers: a transient-local one gets the newest fused pose even while
+            # fusion is not publishing (a lockstep drive holds sim time until VO answers its
+            # pair; MARIO's fusion keeps it), a volatile one matches any publisher (e.g.
+            # robot_localization's, which a transient-local reader cannot match: its
+            # incompatible-QoS warning is expected there, so it is not logged)
+            self._resume_subs = [
+                self.create_subscription(
+                    Odometry, resume_topic, self._on_resume_pose, _LATCHED,
+                    event_callbacks=SubscriptionEventCallbacks(use_default_callbacks=False)),
+                self.create_subscription(Odometry, resume_topic, self._on_resume_pose, 10)]
             self.get_logger().info(f"respawn {respawns}: resuming from {resume_topic}")
 
         self._pub_odom = self.create_publisher(Odometry, "/vo/odom", _RELIABLE)
@@ -139,11 +154,27 @@ class StereoVoNode(Node):
         if np.all(np.isfinite(pose)) and np.all(np.isfinite(cov)):
             # the message's covariance is in the parent's axes; the node keeps the body's
             self._resume = (pose, covariance_in_parent(cov, pose[:3, :3].T))
+            if self._held_for_resume is not None:
+                pair, self._held_for_resume = self._held_for_resume, None
+                self._process(pair.stamp_ns, pair.left, pair.right)
+
+    def _take(self, pair: Pair[Image]) -> None:
+        """Process a pair; a respawned VO's first pair waits for the resume pose, for one
+        pair's time (its start pose is that pose: a pair taken at the origin instead would
+        send fusion a jump of the whole distance driven). The next pair gives up waiting."""
+        if self._resume_subs and self._resume is None and not self._resume_wait_over:
+            if self._held_for_resume is None:
+                self._held_for_resume = pair
+                return
+            self._resume_wait_over = True
+            held, self._held_for_resume = self._held_for_resume, None
+            self._process(held.stamp_ns, held.left, held.right)
+        self._process(pair.stamp_ns, pair.left, pair.right)
 
     def _start_pose(self) -> None:
         """Before the first published pose of a respawned node: continue from the fused
         pose (the odom frame stays the one fusion and the drive use); else the origin."""
-        if self._resume_sub is None:
+        if not self._resume_subs:
             return
         if self._resume is not None:
             self._pose, self._pose_cov = self._resume[0].copy(), self._resume[1].copy()
@@ -152,19 +183,20 @@ class StereoVoNode(Node):
         else:
             self.get_logger().warning("respawned, but no pose on the resume topic yet: "
                                       "starting at the odom origin")
-        self.destroy_subscription(self._resume_sub)
-        self._resume_sub = None
+        for sub in self._resume_subs:
+            self.destroy_subscription(sub)
+        self._resume_subs = []
 
     # -- pairing (mario_vo.pairing: a pair waits one pair's time for its camera_info) -------
     def _on_info(self, side: str, msg: CameraInfo) -> None:
         self._info[side] = msg
         for pair in self._pairer.add_info(side):
-            self._process(pair.stamp_ns, pair.left, pair.right)
+            self._take(pair)
 
     def _on_image(self, side: str, msg: Image) -> None:
         ready, given_up = self._pairer.add_image(side, conv.stamp_to_ns(msg.header.stamp), msg)
         for pair in (*given_up, *ready):  # a given-up pair reports its missing camera_info
-            self._process(pair.stamp_ns, pair.left, pair.right)
+            self._take(pair)
 
     # -- one pair --------------------------------------------------------------------------
     def _process(self, stamp_ns: int, left_msg: Image, right_msg: Image) -> None:
