@@ -24,6 +24,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy._rclpy_pybind11 import RCLError
+from rclpy.clock import Clock, ClockType
 from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
@@ -49,6 +50,8 @@ from mario_vo.params import VoParams
 NODE_NAME = conv.NODE_NAME
 _RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 #: the newest sample only, kept for a reader that joins late (fusion publishes so)
+#: wall seconds a held pair waits after the first resume pose, for the rest of a burst
+_RESUME_SETTLE_S = 0.05
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Variance given to the start pose and to frames whose covariance is not finite.
@@ -115,6 +118,8 @@ class StereoVoNode(Node):
         #: a respawned VO's first pair, held until the resume pose comes (one pair's time)
         self._held_for_resume: Pair[Image] | None = None
         self._resume_wait_over = False
+        self._resume_stamp_ns = -(2**63)  # the newest resume pose's stamp
+        self._release_timer = None
         resume_topic = str(self.get_parameter("resume_from_topic").value)
         respawns = os.environ.get(_RESPAWN_ENV, "0")
         if resume_topic and respawns.isdigit() and int(respawns) > 0:
@@ -150,13 +155,20 @@ class StereoVoNode(Node):
                                f"{'on' if self.params.half_resolution else 'off'}")
 
     def _on_resume_pose(self, msg: Odometry) -> None:
+        stamp_ns = conv.stamp_to_ns(msg.header.stamp)
+        if stamp_ns < self._resume_stamp_ns:  # the other reader's copy, or older history
+            return
         pose, cov, _, _ = conv.odometry_from_ros(msg)
         if np.all(np.isfinite(pose)) and np.all(np.isfinite(cov)):
+            self._resume_stamp_ns = stamp_ns
             # the message's covariance is in the parent's axes; the node keeps the body's
             self._resume = (pose, covariance_in_parent(cov, pose[:3, :3].T))
-            if self._held_for_resume is not None:
-                pair, self._held_for_resume = self._held_for_resume, None
-                self._process(pair.stamp_ns, pair.left, pair.right)
+            if self._held_for_resume is not None and self._release_timer is None:
+                # a late reader's history comes as a burst, oldest first: take the held pair
+                # once it is in (wall time: a lockstep drive's sim time stands still here)
+                self._release_timer = self.create_timer(
+                    _RESUME_SETTLE_S, self._release_held,
+                    clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def _take(self, pair: Pair[Image]) -> None:
         """Process a pair; a respawned VO's first pair waits for the resume pose, for one
@@ -167,9 +179,17 @@ class StereoVoNode(Node):
                 self._held_for_resume = pair
                 return
             self._resume_wait_over = True
-            held, self._held_for_resume = self._held_for_resume, None
-            self._process(held.stamp_ns, held.left, held.right)
+        self._release_held()
         self._process(pair.stamp_ns, pair.left, pair.right)
+
+    def _release_held(self) -> None:
+        """Process the pair held for the resume pose, if any (with the newest pose in)."""
+        if self._release_timer is not None:
+            self.destroy_timer(self._release_timer)
+            self._release_timer = None
+        if self._held_for_resume is not None:
+            pair, self._held_for_resume = self._held_for_resume, None
+            self._process(pair.stamp_ns, pair.left, pair.right)
 
     def _start_pose(self) -> None:
         """Before the first published pose of a respawned node: continue from the fused

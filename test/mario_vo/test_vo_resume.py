@@ -42,7 +42,8 @@ def _drive_respawned_vo(vo_nodes, fused: str) -> tuple[list, str]:
     - ``"latched_before_start"``: once, by a transient-local publisher, before VO starts, and
       never again, as MARIO's fusion in a lockstep drive that holds sim time while VO
       restarts;
-    - ``"after_first_pair"``: plain, only after VO has the first pair, which must wait for it.
+    - ``"after_first_pair"``: plain, only after VO has the first pair, which must wait for
+      it, and as a burst of older poses first.
     Returns VO's /vo/odom poses and its log."""
     import rclpy
     from nav_msgs.msg import Odometry
@@ -92,6 +93,7 @@ def _drive_respawned_vo(vo_nodes, fused: str) -> tuple[list, str]:
             "the VO node did not come up"
         assert wait(lambda: fused_pub.get_subscription_count() > 0, 10.0), \
             "a respawned VO must listen to the fused pose"
+        wait(lambda: False, 1.0)  # VO's readers match our writers a moment after the reverse
         def publish_fused() -> None:
             for _ in range(3):
                 fused_pub.publish(fused_msg)
@@ -108,9 +110,18 @@ def _drive_respawned_vo(vo_nodes, fused: str) -> tuple[list, str]:
                 wait(lambda: False, 0.2)
                 pub["r"].publish(conv.image_to_ros(right, stamp, "right_optical"))
                 pub["l"].publish(conv.image_to_ros(left, stamp, "left_optical"))
-                if k == 0 and fused == "after_first_pair":
+                if k == 0 and _attempt == 0 and fused == "after_first_pair":
                     if wait(lambda: len(odom) > n, 2.0):  # noqa: B023
                         pytest.fail("the first pair did not wait for the fused pose")
+                    # a burst, oldest first, as a late reader's history comes: the held
+                    # pair must take the newest, not the first to arrive
+                    for back_m in (2.0, 1.0):
+                        older = _fused_pose()
+                        older[0, 3] -= back_m
+                        fused_pub.publish(conv.odometry_to_ros(
+                            older, np.eye(6) * 0.01, np.zeros(6), np.eye(6),
+                            conv.ns_to_stamp(900_000_000 - round(back_m * 2e7)), "odom",
+                            "base_link"))
                     publish_fused()
                 if wait(lambda: len(odom) > n, 10.0):  # noqa: B023
                     break
