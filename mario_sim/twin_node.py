@@ -216,14 +216,15 @@ class TwinNode(Node):
         for note in out.notes:
             self.get_logger().warning(note)
 
-    def _publish_stereo(self, out) -> None:
-        """The tick's stereo pair, each image after its camera_info."""
+    def _publish_stereo(self, out) -> float:
+        """The tick's stereo pair, each image after its camera_info; returns its stamp (s)."""
         stamp = out.stereo_time_s if out.stereo_time_s is not None else out.time_s  # capture
         for side, image in zip(("left", "right"), out.stereo, strict=True):
             frame = f"{side}_camera_optical_frame"
             self._pub_info[side].publish(conv.camera_info_msg(
                 self.twin.camera, stamp, frame, right=side == "right"))
             self._pub_img[side].publish(conv.image_to_msg(image, stamp, frame))
+        return stamp
 
     def _save_frame(self, stereo: tuple[np.ndarray, np.ndarray]) -> None:
         """Write the pair side by side (what VO saw), once."""
@@ -259,8 +260,7 @@ class TwinNode(Node):
                 # the pair (or its camera_info) is best effort, and a reader drops what a
                 # writer sends before the reader has matched it: send it again. VO drops a
                 # repeat of a pair it had (mario_vo.pairing), so a slow VO costs nothing.
-                self._publish_stereo(out)
-                stamp = out.stereo_time_s if out.stereo_time_s is not None else out.time_s
+                stamp = self._publish_stereo(out)
                 self.get_logger().warning(
                     f"lockstep: resent the stereo pair of t={stamp:.3f} s, unanswered on "
                     f"{[t for t in due if _ANSWERS[t] == 'stereo']} after "

@@ -49,9 +49,9 @@ from mario_vo.params import VoParams
 
 NODE_NAME = conv.NODE_NAME
 _RELIABLE = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-#: the newest sample only, kept for a reader that joins late (fusion publishes so)
 #: wall seconds a held pair waits after the first resume pose, for the rest of a burst
 _RESUME_SETTLE_S = 0.05
+#: the newest sample only, kept for a reader that joins late (fusion publishes so)
 _LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: Variance given to the start pose and to frames whose covariance is not finite.

@@ -20,6 +20,16 @@ from mario_tools.ros_env import free_domain_id, graph_env, release_domain_id
 LEADS = {"/joint_commands": 0.04, "/cmd_vel": 0.12}
 
 
+def _stop(proc: subprocess.Popen) -> None:
+    """SIGTERM a twin still running; SIGKILL it if it is not gone in 10 s."""
+    if proc.poll() is None:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+
+
 @pytest.mark.parametrize(("now", "heard", "expected"), [
     (1.00, {"/joint_commands": None, "/cmd_vel": None}, []),          # nothing heard yet
     (1.00, {"/joint_commands": 0.99, "/cmd_vel": 0.95}, []),          # both fresh
@@ -100,12 +110,7 @@ def test_a_start_gate_that_runs_out_says_what_it_still_waited_for(tmp_path):
                 and time.monotonic() < deadline:
             time.sleep(0.2)
     finally:
-        if twin.poll() is None:
-            twin.terminate()
-            try:
-                twin.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                twin.kill()
+        _stop(twin)
         release_domain_id(domain)
     text = log.read_text()
     assert wanted in text, text[-2000:]
@@ -167,12 +172,7 @@ def test_a_stereo_pair_lost_to_vo_is_sent_again(tmp_path):
         node.destroy_node()
         rclpy.shutdown()
     finally:
-        if twin.poll() is None:
-            twin.terminate()
-            try:
-                twin.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                twin.kill()
+        _stop(twin)
         release_domain_id(domain)
     text = log.read_text()
     assert len(answered) >= 3, text[-2000:]
